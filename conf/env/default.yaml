@@ -1,0 +1,40 @@
+# Flat ground, velocity commands, 100 Hz policy on 200 Hz physics (the paper's rates).
+num_envs: 1024
+num_threads: 0
+sim_dt: 0.005
+decimation: 2
+episode_length_s: 20.0
+commands:
+  resampling_time_s: 5.0
+  heading_command: false
+  ranges:
+    lin_vel_x: [-0.3, 0.8]
+    lin_vel_y: [-0.3, 0.3]
+    ang_vel_yaw: [-1.0, 1.0]
+    heading: [-3.14159, 3.14159]
+  standing_fraction: 0.05
+  small_command_threshold: 0.1
+  curriculum: true
+  curriculum_threshold: 0.8
+  curriculum_step: 0.25
+  max_lin_vel_x: 1.5
+  min_lin_vel_x: -0.5
+init:
+  joint_pos_noise: 0.1
+  base_lin_vel: 0.1
+  base_ang_vel: 0.1
+  spawn_clearance: 0.002
+terminations:
+  contact: true
+  max_tilt: 1.0
+  min_base_height: 0.15
+domain_rand:
+  randomize_friction: true
+  friction_range: [0.5, 1.25]
+  added_mass_range: [0.0, 0.0]
+  added_mass_curriculum: false
+  added_mass_start: 0.0
+  added_mass_step: 0.25
+  push_robots: true
+  push_interval_s: 8.0
+  max_push_vel_xy: 0.3

@@ -1,0 +1,18 @@
+# Translation- and heading-invariant policy input: 27 values + previous action 6 = 33 (envs/observations.py).
+policy:
+  base_height: {scale: 1.0, noise: 0.01}
+  base_lin_vel: {scale: 2.0, noise: 0.1}
+  base_ang_vel: {scale: 0.25, noise: 0.2}
+  projected_gravity: {scale: 1.0, noise: 0.05}
+  commands: {scale: 2.0, noise: 0.0}
+  joint_pos: {scale: 1.0, noise: 0.01}
+  joint_vel: {scale: 0.05, noise: 1.5}
+  foot_contact: {scale: 1.0, noise: 0.0}
+  last_action: {scale: 1.0, noise: 0.0}
+critic_extra:
+  friction: {scale: 1.0}
+  added_mass: {scale: 0.5}
+  spring: {scale: 1.0}
+add_noise: true
+noise_level: 1.0
+clip: 100.0

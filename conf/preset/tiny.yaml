@@ -1,0 +1,20 @@
+# @package _global_
+# Smoke-test size for tests and CI: exercises every code path in seconds.
+preset: tiny
+env:
+  num_envs: 16
+train:
+  max_iterations: 2
+  num_steps_per_env: 8
+  save_interval: 1
+play:
+  num_envs: 4
+  duration_s: 0.5
+  settle_s: 0.1
+  video_seconds: 0.3
+rollout:
+  num_envs: 4
+  duration_s: 0.5
+  settle_s: 0.1
+design:
+  bo: {budget: 6, num_initial: 4, warmup_steps: 16, num_samples: 16, thinning: 8, num_restarts: 2, raw_samples: 32}

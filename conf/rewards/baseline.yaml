@@ -1,0 +1,32 @@
+# The paper's baseline: direct tracking and regularisation terms, no shaping. The posture kernels that the
+# pbrs preset uses as potentials are direct rewards here (legged_gym style: a reward per step).
+scales:
+  tracking_lin_vel: 2.0
+  tracking_ang_vel: 1.0
+  lin_vel_z: -1.0
+  ang_vel_xy: -0.05
+  torques: -0.0
+  torque_sum: -0.01
+  dof_acc: -2.5e-7
+  action_rate: -0.01
+  feet_air_time: 2.0
+  single_stance: 0.5
+  collision: -1.0
+  dof_pos_limits: -1.0
+  torque_limits: -0.2
+  symmetry: 0.2
+  stand_still: -0.5
+  termination: -5.0
+  orientation_kernel: 1.0
+  base_height_kernel: 1.0
+  joint_regularization: 0.5
+potentials: {}
+pbrs_gamma: 1.0
+only_positive_rewards: false
+tracking_sigma: 0.25
+kernel_sigma: 0.5
+base_height_target: 0.32
+feet_air_time_target: 0.25
+soft_dof_pos_limit: 0.9
+soft_torque_limit: 0.9
+max_contact_force: 50.0

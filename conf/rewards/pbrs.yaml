@@ -1,0 +1,32 @@
+# Task rewards + potential-based shaping (Jeon et al. 2023) of uprightness, base height and joint posture.
+# Direct terms are multiplied by the policy dt; PBRS terms w·(γΦ(s') − Φ(s)) are not (rewards/pbrs.py).
+scales:
+  tracking_lin_vel: 2.0
+  tracking_ang_vel: 1.0
+  lin_vel_z: -1.0
+  ang_vel_xy: -0.05
+  torques: -0.0
+  torque_sum: -0.01       # the paper's torque-sum penalty
+  dof_acc: -2.5e-7
+  action_rate: -0.01
+  feet_air_time: 2.0
+  single_stance: 0.5
+  collision: -1.0
+  dof_pos_limits: -1.0
+  torque_limits: -0.2
+  symmetry: 0.2           # the paper's Eq. 5 (made bounded; rewards/terms.py)
+  stand_still: -0.5
+  termination: -5.0
+potentials:
+  orientation_kernel: 2.0
+  base_height_kernel: 2.0
+  joint_regularization: 1.0
+pbrs_gamma: 1.0
+only_positive_rewards: false
+tracking_sigma: 0.25
+kernel_sigma: 0.5
+base_height_target: 0.32
+feet_air_time_target: 0.25
+soft_dof_pos_limit: 0.9
+soft_torque_limit: 0.9
+max_contact_force: 50.0

@@ -1,0 +1,264 @@
+"""Configuration schemas: dataclasses that Hydra's ConfigStore validates the YAML groups in ``conf/`` against.
+
+Each dataclass documents its fields; a YAML value of the wrong type or an unknown key fails at composition with
+the key's name. Modules below ``stages/`` receive these objects (or plain copies) and never read Hydra globals.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from omegaconf import MISSING
+
+from legged_design.config.design import DesignConfig
+
+
+@dataclass
+class RobotConfig:
+    name: str = "bolt"
+    """Bundled robot name (``resources/robots/<name>/robot.yaml``) or the path of a ``robot.yaml``."""
+
+
+@dataclass
+class ObsTermConfig:
+    scale: float = 1.0
+    """Multiplies the term (legged_gym's obs_scales)."""
+    noise: float = 0.0
+    """Half-width of uniform noise added in physical units before scaling (× ``noise_level``)."""
+
+
+@dataclass
+class ObservationsConfig:
+    policy: dict[str, ObsTermConfig] = field(default_factory=dict)
+    """Actor observation terms by name, concatenated in this order (see ``envs/observations.py``)."""
+    critic_extra: dict[str, ObsTermConfig] = field(default_factory=dict)
+    """Privileged terms the critic sees after the noise-free policy terms."""
+    add_noise: bool = True
+    noise_level: float = 1.0
+    clip: float = 100.0
+
+
+@dataclass
+class CommandRangesConfig:
+    lin_vel_x: list[float] = field(default_factory=lambda: [-0.5, 1.0])
+    """Forward velocity command range [m/s] at the start (the curriculum widens it)."""
+    lin_vel_y: list[float] = field(default_factory=lambda: [-0.3, 0.3])
+    ang_vel_yaw: list[float] = field(default_factory=lambda: [-1.0, 1.0])
+    heading: list[float] = field(default_factory=lambda: [-3.14159, 3.14159])
+
+
+@dataclass
+class CommandsConfig:
+    resampling_time_s: float = 5.0
+    heading_command: bool = False
+    """Command a heading and derive the yaw rate from its error (legged_gym's heading mode)."""
+    ranges: CommandRangesConfig = field(default_factory=CommandRangesConfig)
+    standing_fraction: float = 0.05
+    """Fraction of resampled commands that are exactly zero (learn to stand)."""
+    small_command_threshold: float = 0.1
+    """Planar commands with a norm below this are set to zero [m/s]."""
+    curriculum: bool = True
+    """legged_gym's command curriculum: widen lin_vel_x when forward tracking is good."""
+    curriculum_threshold: float = 0.8
+    """Widen when the mean tracking_lin_vel reward exceeds this fraction of its maximum."""
+    curriculum_step: float = 0.25
+    max_lin_vel_x: float = 1.5
+    """Ceiling of the forward command curriculum [m/s]."""
+    min_lin_vel_x: float = -1.0
+
+
+@dataclass
+class InitConfig:
+    joint_pos_noise: float = 0.1
+    """Initial joint angles = default + U(−noise, noise) [rad]."""
+    base_lin_vel: float = 0.1
+    base_ang_vel: float = 0.1
+    spawn_clearance: float = 0.002
+    """Gap between the lowest foot and the floor at spawn [m]."""
+
+
+@dataclass
+class TerminationsConfig:
+    contact: bool = True
+    """End an episode when the body, hip modules or thighs touch the floor."""
+    max_tilt: float = 1.0
+    """End when the base tilts more than this from upright [rad]."""
+    min_base_height: float = 0.15
+    """End when the base falls below this height [m]."""
+
+
+@dataclass
+class DomainRandConfig:
+    randomize_friction: bool = True
+    friction_range: list[float] = field(default_factory=lambda: [0.5, 1.25])
+    added_mass_range: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    """Added base mass drawn per episode from this range [kg] (the upper end follows the mass curriculum)."""
+    added_mass_curriculum: bool = False
+    """Grow the upper end of the added mass from ``added_mass_start`` to ``added_mass_range[1]``."""
+    added_mass_start: float = 0.0
+    added_mass_step: float = 0.25
+    push_robots: bool = True
+    push_interval_s: float = 8.0
+    max_push_vel_xy: float = 0.3
+
+
+@dataclass
+class EnvConfig:
+    num_envs: int = 1024
+    num_threads: int = 0
+    """Threads of the MuJoCo batch (0: all cores)."""
+    sim_dt: float = 0.005
+    decimation: int = 2
+    """Physics substeps per policy step (0.005 s × 2 → 100 Hz policy, as in the paper)."""
+    episode_length_s: float = 20.0
+    observations: ObservationsConfig = field(default_factory=ObservationsConfig)
+    commands: CommandsConfig = field(default_factory=CommandsConfig)
+    init: InitConfig = field(default_factory=InitConfig)
+    terminations: TerminationsConfig = field(default_factory=TerminationsConfig)
+    domain_rand: DomainRandConfig = field(default_factory=DomainRandConfig)
+
+
+@dataclass
+class SpringConfig:
+    theta_file: str = ""
+    """A ``design/<mass>/theta.json`` to take the spring from (wins over the values below when set)."""
+    stiffness: dict[str, float] = field(default_factory=lambda: {"HAA": 0.0, "HFE": 0.0, "KFE": 0.0})
+    """Physical stiffness K ≥ 0 [N·m/rad] by joint-name substring."""
+    rest_angle: dict[str, float] = field(default_factory=lambda: {"FL_HAA": 0.0, "FR_HAA": 0.0, "HFE": 0.0,
+                                                                  "KFE": 0.0})
+    """Rest angle q0 [rad] by joint-name substring."""
+
+
+@dataclass
+class ControlConfig:
+    type: str = "P"
+    """Control type: P (PD on joint angle), V (velocity), T (torque), S (spring + base law)."""
+    spring_base: str = "T"
+    """For S: the motor's law under the spring, T (the paper) or P."""
+    action_scale: dict[str, float] = field(default_factory=lambda: {"HAA": 0.5, "HFE": 0.5, "KFE": 0.5})
+    kp: dict[str, float] = field(default_factory=lambda: {"HAA": 4.0, "HFE": 4.0, "KFE": 4.0})
+    kd: dict[str, float] = field(default_factory=lambda: {"HAA": 0.2, "HFE": 0.2, "KFE": 0.2})
+    torque_limit: float = 2.7
+    """Motor torque limit [N·m] (Bolt: 2.7)."""
+    clip_actions: float = 10.0
+    spring: SpringConfig = field(default_factory=SpringConfig)
+
+
+@dataclass
+class RewardsConfig:
+    scales: dict[str, float] = field(default_factory=dict)
+    """Reward term name → weight (multiplied by the policy dt, as legged_gym does)."""
+    potentials: dict[str, float] = field(default_factory=dict)
+    """PBRS: state term name → weight of its shaping γ_pb·Φ(s') − Φ(s) (not multiplied by dt)."""
+    pbrs_gamma: float = 1.0
+    only_positive_rewards: bool = False
+    tracking_sigma: float = 0.25
+    kernel_sigma: float = 0.5
+    """Width σ of the squared-exponential kernels exp(−x²/σ) used by potentials and the symmetry term."""
+    base_height_target: float = 0.32
+    feet_air_time_target: float = 0.25
+    soft_dof_pos_limit: float = 0.9
+    soft_torque_limit: float = 0.9
+    max_contact_force: float = 50.0
+
+
+@dataclass
+class AlgorithmConfig:
+    class_name: str = "PPO"
+    learning_rate: float = 1.0e-3
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    clip_param: float = 0.2
+    gamma: float = 0.99
+    lam: float = 0.95
+    value_loss_coef: float = 1.0
+    entropy_coef: float = 0.01
+    max_grad_norm: float = 1.0
+    schedule: str = "adaptive"
+    desired_kl: float = 0.01
+    use_clipped_value_loss: bool = True
+    symmetry_cfg: Any = None
+    """rsl_rl's symmetry extension, e.g. {use_data_augmentation: true, data_augmentation_func:
+    legged_design.envs.symmetry:mirror_augmentation}; null disables it."""
+
+
+@dataclass
+class ModelConfig:
+    class_name: str = "MLPModel"
+    hidden_dims: list[int] = field(default_factory=lambda: [128, 128])
+    activation: str = "elu"
+    obs_normalization: bool = True
+    distribution_cfg: Any = None
+
+
+@dataclass
+class TrainConfig:
+    max_iterations: int = 300
+    num_steps_per_env: int = 24
+    save_interval: int = 50
+    init_at_random_ep_len: bool = True
+    torch_threads: int = 0
+    """Threads for torch (0: all cores). The simulator blocks while torch works, so they do not compete."""
+    algorithm: AlgorithmConfig = field(default_factory=AlgorithmConfig)
+    actor: ModelConfig = field(
+        default_factory=lambda: ModelConfig(
+            distribution_cfg={"class_name": "GaussianDistribution", "init_std": 1.0, "std_type": "scalar"}
+        )
+    )
+    critic: ModelConfig = field(default_factory=ModelConfig)
+    resume: bool = True
+    """Continue from the last checkpoint of the run directory when one exists."""
+    init_checkpoint: str = ""
+    """Start the weights from this checkpoint (fine-tuning), e.g. the baseline policy for retraining."""
+
+
+@dataclass
+class PlayConfig:
+    num_envs: int = 50
+    duration_s: float = 10.0
+    settle_s: float = 2.0
+    commands: list[list[float]] = field(default_factory=lambda: [[0.3, 0.0, 0.0], [0.6, 0.0, 0.0],
+                                                                   [0.0, 0.0, 0.5]])
+    """(vx, vy, yaw rate) commands evaluated one after the other."""
+    added_mass: float = 0.0
+    video: bool = True
+    video_seconds: float = 6.0
+    export: bool = True
+    checkpoint: str = ""
+    """Checkpoint to load; empty = the last one of ``<run_dir>/<stage>/``."""
+
+
+@dataclass
+class RolloutConfig:
+    num_envs: int = 50
+    duration_s: float = 10.0
+    settle_s: float = 1.0
+    masses: list[float] = field(default_factory=lambda: [0.0, 1.0, 2.0, 3.0])
+    command: list[float] = field(default_factory=lambda: [0.5, 0.0, 0.0])
+    record_every_substep: bool = True
+    """Record at the physics rate (exact energy integrals) instead of the policy rate."""
+    torque_limit: float = 10.0
+    """Motor limit while recording: relaxed so that the recorded torque is what the task demands."""
+    checkpoint: str = ""
+
+
+@dataclass
+class Config:
+    """Root configuration shared by all stages."""
+
+    name: str = "default"
+    """Run name: every stage reads and writes ``runs/<name>/``."""
+    run_dir: str = "runs/${name}"
+    seed: int = 0
+    device: str = "cpu"
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    rewards: RewardsConfig = field(default_factory=RewardsConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    play: PlayConfig = field(default_factory=PlayConfig)
+    rollout: RolloutConfig = field(default_factory=RolloutConfig)
+    design: DesignConfig = field(default_factory=DesignConfig)
+    preset: str = MISSING
+    """Name of the preset that sized this run (``conf/preset/``)."""

@@ -1,0 +1,169 @@
+"""Joint torque laws: control types P, V, T and S (the paper's Algorithm 1), and the PEA spring law.
+
+The laws, with ``a_s = action_scale * action``:
+
+- ``P``: τ = K_p (a_s + q_default − q) − K_d q̇ (PD to an offset of the default pose)
+- ``V``: τ = K_p (a_s − q̇) − K_d (q̇ − q̇_prev) / Δt_sim (velocity PD)
+- ``T``: τ = a_s (the scaled action is the motor torque)
+- ``S``: the motor runs a base law (``T`` by default, as in the paper, whose actions are torques; ``P`` as an
+  option) and a parallel spring adds τ_spring = −K (q − q0), K ≥ 0, on the *measured* joint angle.
+
+The motor torque is clipped to ±τ_limit; the spring is passive and is not limited by the motor. The paper's
+Algorithm 1 writes ``spring_torque = k * (actions − q0)``, which applies a spring law to the action (a torque for
+control type T) instead of the joint angle; that is not a physical spring, so it is not reproduced. The paper's
+sign is τ = k (q − q0) with k < 0 (Table I), i.e. ``k = −K``.
+
+How the laws run in MuJoCo, at every physics substep:
+
+- P and T (and S on top of them) are MuJoCo actuator laws: a ``general`` actuator with gain ``[g]`` and bias
+  ``[0, b1, b2]`` gives force ``g·ctrl + b1·q + b2·q̇``, clamped to ``forcerange``. P is ``g = K_p``,
+  ``b1 = −K_p``, ``b2 = −K_d`` with ``ctrl = q_default + a_s``; T is ``g = 1``, ``b = 0`` with ``ctrl = a_s``.
+  The damping term is then integrated implicitly (``implicitfast``), and no Python runs between substeps.
+- V needs q̇ of the previous substep, so it is computed here between substeps (``needs_substep_loop``).
+- The spring is MuJoCo's passive joint spring (``jnt_stiffness``, ``qpos_spring``), set per environment, so it
+  acts on the measured angle at every substep and shows up separately in ``qfrc_spring``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+CONTROL_TYPES = ("P", "V", "T", "S")
+BASE_LAWS = ("T", "P")
+
+
+class ControlError(ValueError):
+    """A control configuration or input is invalid."""
+
+
+@dataclass(frozen=True)
+class ControlLaw:
+    """A resolved control law: per-joint gains and limits in the robot's joint order."""
+
+    control_type: str
+    """One of P, V, T, S."""
+    base_law: str
+    """The law the motor runs: the control type itself, or for S the spring's base law (T or P)."""
+    action_scale: np.ndarray
+    """Per-joint action scale (rad for P, rad/s for V, N·m for T)."""
+    kp: np.ndarray
+    """Per-joint proportional gain (P: N·m/rad, V: N·m·s/rad)."""
+    kd: np.ndarray
+    """Per-joint derivative gain (P: N·m·s/rad, V: N·m·s²/rad)."""
+    torque_limit: np.ndarray
+    """Per-joint motor torque limit [N·m]."""
+    default_joint_pos: np.ndarray
+    """Default joint angles that P actions are offsets from [rad]."""
+
+    @property
+    def uses_spring(self) -> bool:
+        return self.control_type == "S"
+
+    @property
+    def needs_substep_loop(self) -> bool:
+        """Whether the torque must be recomputed in Python at every substep (V control)."""
+        return self.base_law == "V"
+
+    def configure_model(self, model: mujoco.MjModel) -> None:
+        """Write this law into the model's actuators (in place; actuator i drives joint i)."""
+        nu = len(self.kp)
+        if model.nu != nu:
+            raise ControlError(f"model has {model.nu} actuators, the control law {nu} joints")
+        model.actuator_gaintype[:] = mujoco.mjtGain.mjGAIN_FIXED
+        model.actuator_biastype[:] = mujoco.mjtBias.mjBIAS_AFFINE
+        model.actuator_gainprm[:] = 0.0
+        model.actuator_biasprm[:] = 0.0
+        model.actuator_ctrllimited[:] = 0
+        model.actuator_forcelimited[:] = 1
+        model.actuator_forcerange[:, 0] = -self.torque_limit
+        model.actuator_forcerange[:, 1] = self.torque_limit
+        if self.base_law == "P":
+            model.actuator_gainprm[:, 0] = self.kp
+            model.actuator_biasprm[:, 1] = -self.kp
+            model.actuator_biasprm[:, 2] = -self.kd
+        else:  # T, and V (whose torque is computed between substeps and written as ctrl)
+            model.actuator_gainprm[:, 0] = 1.0
+            model.actuator_biastype[:] = mujoco.mjtBias.mjBIAS_NONE
+
+    def ctrl_from_action(self, action: np.ndarray) -> np.ndarray:
+        """The actuator control for P and T laws (V: see :meth:`velocity_torque`)."""
+        scaled = action * self.action_scale
+        if self.base_law == "P":
+            return scaled + self.default_joint_pos
+        return scaled
+
+    def velocity_torque(
+        self, action: np.ndarray, qd: np.ndarray, qd_prev: np.ndarray, sim_dt: float
+    ) -> np.ndarray:
+        """V law: τ = K_p (a_s − q̇) − K_d (q̇ − q̇_prev)/Δt, clipped to the motor limit."""
+        tau = self.kp * (action * self.action_scale - qd) - self.kd * (qd - qd_prev) / sim_dt
+        return np.clip(tau, -self.torque_limit, self.torque_limit)
+
+
+def make_control_law(
+    control_type: str,
+    base_law: str,
+    joint_names: tuple[str, ...],
+    default_joint_pos: np.ndarray,
+    action_scale: dict[str, float],
+    kp: dict[str, float],
+    kd: dict[str, float],
+    torque_limit: float,
+) -> ControlLaw:
+    """Resolve per-joint values from ``{joint-name substring: value}`` maps (legged_gym style: ``"HFE"`` matches
+    both hip-pitch joints; a joint must be matched by exactly one key, an unknown key is an error)."""
+    if control_type not in CONTROL_TYPES:
+        raise ControlError(f"control.type={control_type!r} is not one of {', '.join(CONTROL_TYPES)}")
+    if control_type == "S":
+        if base_law not in BASE_LAWS:
+            raise ControlError(f"control.spring_base={base_law!r} must be one of {', '.join(BASE_LAWS)}")
+        law = base_law
+    else:
+        law = control_type
+    if torque_limit <= 0:
+        raise ControlError(f"control.torque_limit={torque_limit} must be positive")
+
+    def per_joint(values: dict[str, float], what: str) -> np.ndarray:
+        out = np.full(len(joint_names), np.nan)
+        for key, value in values.items():
+            hits = [i for i, n in enumerate(joint_names) if key in n]
+            if not hits:
+                raise ControlError(f"control.{what} key {key!r} matches no joint of {list(joint_names)}")
+            for i in hits:
+                if not np.isnan(out[i]):
+                    raise ControlError(f"control.{what}: joint {joint_names[i]} is matched by two keys")
+                out[i] = float(value)
+        missing = [joint_names[i] for i in np.flatnonzero(np.isnan(out))]
+        if missing:
+            raise ControlError(f"control.{what} gives no value for joint(s) {missing}")
+        return out
+
+    return ControlLaw(
+        control_type=control_type,
+        base_law=law,
+        action_scale=per_joint(action_scale, "action_scale"),
+        kp=per_joint(kp, "kp") if law in ("P", "V") else np.zeros(len(joint_names)),
+        kd=per_joint(kd, "kd") if law in ("P", "V") else np.zeros(len(joint_names)),
+        torque_limit=np.full(len(joint_names), float(torque_limit)),
+        default_joint_pos=np.asarray(default_joint_pos, dtype=np.float64),
+    )
+
+
+def spring_torque(q: np.ndarray, stiffness: np.ndarray, rest_angle: np.ndarray) -> np.ndarray:
+    """The PEA spring law τ_spring = −K (q − q0), K ≥ 0 (physical convention; the paper's k is −K)."""
+    return -stiffness * (q - rest_angle)
+
+
+def check_spring(stiffness: np.ndarray, rest_angle: np.ndarray, joint_names: tuple[str, ...]) -> None:
+    """Reject a non-physical spring: negative stiffness or non-finite values, naming the joint."""
+    for name, k, q0 in zip(joint_names, np.atleast_1d(stiffness), np.atleast_1d(rest_angle), strict=True):
+        if not np.isfinite(k) or not np.isfinite(q0):
+            raise ControlError(f"spring for joint {name} is not finite (K={k}, q0={q0})")
+        if k < 0:
+            raise ControlError(
+                f"spring stiffness K={k} for joint {name} is negative; the physical convention is "
+                "tau = -K (q - q0) with K >= 0 (the paper's k is -K: pass K = -k)"
+            )

@@ -1,0 +1,80 @@
+"""Velocity commands (vx, vy, yaw rate) resampled on a timer, and legged_gym's command curriculum."""
+
+from __future__ import annotations
+
+import torch
+
+from legged_design.envs.quaternion import wrap_to_pi, yaw
+
+
+class CommandGenerator:
+    """Holds ``commands`` (N, 3) and, in heading mode, ``heading`` (N,).
+
+    The forward range ``lin_vel_x`` starts at the configured range and, with the curriculum on, widens by
+    ``curriculum_step`` each time the mean forward-tracking reward of finished episodes exceeds
+    ``curriculum_threshold`` of its maximum, up to ``max_lin_vel_x`` (the mechanism the max-velocity stage uses).
+    """
+
+    def __init__(self, cfg, num_envs: int, policy_dt: float, generator: torch.Generator) -> None:
+        self.cfg = cfg
+        self.num_envs = num_envs
+        self.gen = generator
+        self.commands = torch.zeros(num_envs, 3)
+        self.heading = torch.zeros(num_envs)
+        self.resample_steps = max(1, round(cfg.resampling_time_s / policy_dt))
+        r = cfg.ranges
+        for name in ("lin_vel_x", "lin_vel_y", "ang_vel_yaw", "heading"):
+            lo, hi = getattr(r, name)
+            if lo > hi:
+                raise ValueError(f"env.commands.ranges.{name}=[{lo}, {hi}]: lower bound above upper bound")
+        self.lin_vel_x = [float(r.lin_vel_x[0]), float(r.lin_vel_x[1])]
+        self.fixed: torch.Tensor | None = None
+
+    def _uniform(self, n: int, lo: float, hi: float) -> torch.Tensor:
+        return lo + (hi - lo) * torch.rand(n, generator=self.gen)
+
+    def set_fixed(self, command: list[float] | torch.Tensor | None) -> None:
+        """Command every environment with one fixed (vx, vy, yaw rate), or None to go back to sampling."""
+        self.fixed = None if command is None else torch.as_tensor(command, dtype=torch.float32).reshape(3)
+        if self.fixed is not None:
+            self.commands[:] = self.fixed
+
+    def resample(self, ids: torch.Tensor) -> None:
+        if len(ids) == 0:
+            return
+        if self.fixed is not None:
+            self.commands[ids] = self.fixed
+            return
+        n, r = len(ids), self.cfg.ranges
+        cmd = torch.stack(
+            [
+                self._uniform(n, *self.lin_vel_x),
+                self._uniform(n, *r.lin_vel_y),
+                self._uniform(n, *r.ang_vel_yaw),
+            ],
+            dim=1,
+        )
+        if self.cfg.heading_command:
+            self.heading[ids] = self._uniform(n, *r.heading)
+        small = torch.norm(cmd[:, :2], dim=1) < self.cfg.small_command_threshold
+        cmd[small, :2] = 0.0
+        stand = torch.rand(n, generator=self.gen) < self.cfg.standing_fraction
+        cmd[stand] = 0.0
+        self.commands[ids] = cmd
+
+    def step(self, episode_length: torch.Tensor, base_quat: torch.Tensor) -> None:
+        """Resample on the timer; in heading mode turn the heading error into a yaw-rate command."""
+        due = torch.nonzero(episode_length % self.resample_steps == 0).flatten()
+        self.resample(due)
+        if self.cfg.heading_command and self.fixed is None:
+            err = wrap_to_pi(self.heading - yaw(base_quat))
+            self.commands[:, 2] = torch.clamp(0.5 * err, *self.cfg.ranges.ang_vel_yaw)
+
+    def update_curriculum(self, mean_tracking: float, max_tracking: float) -> None:
+        """Widen the forward range when tracking of finished episodes is good (legged_gym)."""
+        if not self.cfg.curriculum or max_tracking <= 0:
+            return
+        if mean_tracking > self.cfg.curriculum_threshold * max_tracking:
+            step = self.cfg.curriculum_step
+            self.lin_vel_x[0] = max(self.lin_vel_x[0] - step, self.cfg.min_lin_vel_x)
+            self.lin_vel_x[1] = min(self.lin_vel_x[1] + step, self.cfg.max_lin_vel_x)

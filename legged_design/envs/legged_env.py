@@ -1,0 +1,465 @@
+"""LeggedEnv: legged_gym's ``LeggedRobot`` step logic on batched MuJoCo, as an rsl_rl ``VecEnv``.
+
+One policy step (``step``):
+
+1. clip the actions, cache the PBRS potentials Φ(s);
+2. apply the control law for ``decimation`` physics substeps (P/T/S run inside MuJoCo; V between substeps);
+3. refresh the state views; update foot air time; resample commands on their timer; push robots;
+4. terminations (floor contact of body, hips or thighs; tilt; base height; diverged simulations) and time-outs;
+5. rewards (terms × dt, plus PBRS shaping masked on episode ends), per-term episode sums;
+6. reset the finished environments (randomised pose, velocity, friction, added mass), update the curricula;
+7. observations, built fresh every step (rsl_rl keeps a reference to the previous ones).
+
+Every simulation is its own world, so there are no environment origins: each robot spawns at the origin.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import mujoco
+import numpy as np
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from legged_design.control import ControlError, ControlLaw, check_spring, make_control_law
+from legged_design.envs.commands import CommandGenerator
+from legged_design.envs.observations import ObservationGroup
+from legged_design.envs.quaternion import from_yaw, rotate_inverse
+from legged_design.rewards.manager import RewardManager
+from legged_design.robots.description import RobotDescription, load_robot
+from legged_design.sim.batch_sim import BatchSim
+
+#: Called after every physics substep when set: (q_start, qd_start, motor_torque, spring_torque), each (N, nj)
+#: numpy arrays; q/qd at the start of the substep, the torques applied during it.
+SubstepHook = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
+
+
+class LeggedEnv(VecEnv):
+    """Batched legged-robot environment.
+
+    Args:
+        cfg: the root configuration (:class:`legged_design.config.schema.Config` or an equivalent DictConfig);
+            reads ``robot``, ``env``, ``control``, ``rewards`` and ``seed``.
+        num_envs: overrides ``cfg.env.num_envs`` when given.
+        device: torch device of the returned tensors (the simulator itself runs on the CPU).
+    """
+
+    def __init__(self, cfg: Any, num_envs: int | None = None, device: str = "cpu") -> None:
+        self.cfg = cfg
+        env_cfg = cfg.env
+        self.device = torch.device(device)
+        self.num_envs = int(num_envs if num_envs is not None else env_cfg.num_envs)
+        self.robot: RobotDescription = load_robot(cfg.robot.name)
+        nj = self.robot.num_joints
+        self.num_actions = nj
+        self.gen = torch.Generator().manual_seed(int(cfg.seed))
+        self.np_rng = np.random.default_rng(int(cfg.seed))
+
+        # ---------------------------------------------------------------- control law and model
+        c = cfg.control
+        self.law: ControlLaw = make_control_law(
+            c.type, c.spring_base, self.robot.joint_names, self.robot.default_joint_pos,
+            dict(c.action_scale), dict(c.kp), dict(c.kd), float(c.torque_limit),
+        )
+        model = self.robot.load_model()
+        model.opt.timestep = float(env_cfg.sim_dt)
+        self.law.configure_model(model)
+        self.sim = BatchSim(model, self.num_envs, int(env_cfg.num_threads))
+        self.decimation = int(env_cfg.decimation)
+        if self.decimation < 1:
+            raise ValueError(f"env.decimation={self.decimation} must be at least 1")
+        self.sim_dt = float(env_cfg.sim_dt)
+        self.dt = self.sim_dt * self.decimation
+        self.max_episode_length = int(np.ceil(env_cfg.episode_length_s / self.dt))
+        self.episode_length_s = float(env_cfg.episode_length_s)
+        self._index_model(model)
+
+        # ---------------------------------------------------------------- constant tensors
+        self.default_joint_pos = torch.tensor(self.robot.default_joint_pos, dtype=torch.float32)
+        self.mirror_index = torch.as_tensor(self.robot.mirror_index)
+        self.mirror_sign = torch.tensor(self.robot.mirror_sign, dtype=torch.float32)
+        self.torque_limit = float(c.torque_limit)
+        self._action_scale = torch.tensor(self.law.action_scale, dtype=torch.float64)
+        self._ctrl_offset = torch.tensor(
+            self.law.default_joint_pos if self.law.base_law == "P" else np.zeros(nj), dtype=torch.float64
+        )
+        self.clip_actions = float(c.clip_actions)
+        rng = model.jnt_range[self.joint_ids]
+        mid, half = rng.mean(axis=1), 0.5 * (rng[:, 1] - rng[:, 0]) * cfg.rewards.soft_dof_pos_limit
+        self.soft_joint_limits = torch.tensor(np.stack([mid - half, mid + half], axis=1), dtype=torch.float32)
+        self.joint_range = torch.tensor(rng, dtype=torch.float32)
+        self._gravity = torch.tensor([[0.0, 0.0, -1.0]]).expand(self.num_envs, 3)
+
+        # ---------------------------------------------------------------- per-environment model fields
+        self._body_mass = self.sim.expand("body_mass")
+        self._base_mass = float(model.body_mass[self.base_id])
+        self._geom_friction = self.sim.expand("geom_friction")
+        self.friction = torch.ones(self.num_envs)
+        self.added_mass = torch.zeros(self.num_envs)
+        self.spring_stiffness = torch.zeros(self.num_envs, nj)
+        self.spring_rest_angle = torch.zeros(self.num_envs, nj)
+        dr = env_cfg.domain_rand
+        lo, hi = dr.added_mass_range
+        if lo > hi or lo < 0:
+            raise ValueError(f"env.domain_rand.added_mass_range=[{lo}, {hi}] must satisfy 0 <= low <= high")
+        self.added_mass_hi = float(dr.added_mass_start if dr.added_mass_curriculum else hi)
+        self.added_mass_lo = float(lo)
+        self.fixed_added_mass: float | None = None
+
+        # ---------------------------------------------------------------- buffers
+        n = self.num_envs
+        self.commands_gen = CommandGenerator(env_cfg.commands, n, self.dt, self.gen)
+        self.actions = torch.zeros(n, nj)
+        self.last_actions = torch.zeros(n, nj)
+        self.last_joint_vel = torch.zeros(n, nj)
+        self.feet_air_time = torch.zeros(n, 2)
+        self.last_contacts = torch.zeros(n, 2, dtype=torch.bool)
+        self.first_contact = torch.zeros(n, 2, dtype=torch.bool)
+        self.episode_length_buf = torch.zeros(n, dtype=torch.long)
+        self.terminated = torch.zeros(n, dtype=torch.bool)
+        self.time_outs = torch.zeros(n, dtype=torch.bool)
+        self.common_step_counter = 0
+        self.push_interval = max(1, round(dr.push_interval_s / self.dt))
+        self.substep_hook: SubstepHook | None = None
+        self.num_diverged = 0
+        self._finished_tracking: list[float] = []
+        self._metric_logs: list[tuple[dict[str, float], int]] = []
+        self._finished_falls: list[float] = []
+
+        self.reward_cfg = cfg.rewards
+        self.reward_manager = RewardManager(
+            dict(cfg.rewards.scales), dict(cfg.rewards.potentials), self.dt, n,
+            float(cfg.rewards.pbrs_gamma), bool(cfg.rewards.only_positive_rewards),
+        )
+        obs = env_cfg.observations
+        self.obs_policy = ObservationGroup(self, dict(obs.policy), obs.add_noise, obs.noise_level, obs.clip)
+        critic_terms = dict(obs.policy) | dict(obs.critic_extra)
+        self.obs_critic = ObservationGroup(self, critic_terms, False, 0.0, obs.clip)
+
+        if self.law.uses_spring:
+            self._jnt_stiffness = self.sim.expand("jnt_stiffness")
+            self._qpos_spring = self.sim.expand("qpos_spring")
+            self.set_spring_from_config(c.spring)
+
+        self._refresh_state()
+        self.reset_idx(torch.arange(n))
+        self._obs = self._compute_observations()
+
+    # ================================================================== model indexing
+    def _index_model(self, model: mujoco.MjModel) -> None:
+        r = self.robot
+
+        def obj_id(kind: mujoco.mjtObj, name: str) -> int:
+            return mujoco.mj_name2id(model, kind, name)
+
+        self.joint_ids = np.array([obj_id(mujoco.mjtObj.mjOBJ_JOINT, n) for n in r.joint_names])
+        self.qpos_adr = torch.as_tensor(model.jnt_qposadr[self.joint_ids])
+        self.qvel_adr = torch.as_tensor(model.jnt_dofadr[self.joint_ids])
+        self.base_id = obj_id(mujoco.mjtObj.mjOBJ_BODY, r.base_body)
+        if model.jnt_type[model.body_jntadr[self.base_id]] != mujoco.mjtJoint.mjJNT_FREE:
+            raise ValueError(f"base body {r.base_body} must have a free joint")
+        self.base_qpos = int(model.jnt_qposadr[model.body_jntadr[self.base_id]])
+        self.base_qvel = int(model.jnt_dofadr[model.body_jntadr[self.base_id]])
+
+        def sensor_slice(name: str) -> list[int]:
+            sid = obj_id(mujoco.mjtObj.mjOBJ_SENSOR, name)
+            adr, dim = int(model.sensor_adr[sid]), int(model.sensor_dim[sid])
+            return list(range(adr, adr + dim))
+
+        # foot contact sensors are [found, fx, fy, fz]: keep the force
+        self.foot_force_idx = torch.tensor([sensor_slice(s)[1:4] for s in r.foot_sensors]).flatten()
+        self.foot_vel_idx = torch.tensor([sensor_slice(s) for s in r.foot_velocity_sensors]).flatten()
+        self.term_idx = torch.tensor([sensor_slice(s)[0] for s in r.termination_sensors])
+        self.pen_idx = torch.tensor([sensor_slice(s)[0] for s in r.penalised_sensors])
+        self.foot_site_ids = np.array([obj_id(mujoco.mjtObj.mjOBJ_SITE, s) for s in r.foot_sites])
+        foot_geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] in model.site_bodyid[self.foot_site_ids]
+                      and model.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE]
+        self.foot_radius = float(model.geom_size[foot_geoms[0], 0]) if foot_geoms else 0.0
+
+    # ================================================================== VecEnv
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        if actions.shape != (self.num_envs, self.num_actions):
+            raise ValueError(
+                f"actions have shape {tuple(actions.shape)}; expected (num_envs, num_actions) = "
+                f"({self.num_envs}, {self.num_actions})"
+            )
+        actions = actions.to("cpu", torch.float32).clamp(-self.clip_actions, self.clip_actions)
+        self.actions = actions
+        self.reward_manager.before_step(self)
+
+        diverged = self._simulate(actions)
+
+        self.episode_length_buf += 1
+        self.common_step_counter += 1
+        self._refresh_state()
+        self._update_feet()
+        self.commands_gen.step(self.episode_length_buf, self.base_quat)
+        if self.cfg.env.domain_rand.push_robots and self.common_step_counter % self.push_interval == 0:
+            self._push()
+
+        self._check_terminations(diverged)
+        done = self.terminated | self.time_outs
+        reward = self.reward_manager.compute(self, done)
+        if len(diverged):
+            reward[torch.as_tensor(diverged)] = 0.0
+        self.feet_air_time *= ~(self.foot_contact | self.last_contacts)
+        self.last_contacts = self.foot_contact.clone()
+
+        extras: dict[str, Any] = {"time_outs": self.time_outs.clone(), "log": {}}
+        reset_ids = torch.nonzero(done).flatten()
+        if len(reset_ids):
+            extras["log"] = self._episode_log(reset_ids)
+            self.reset_idx(reset_ids)
+        if len(diverged):
+            extras["log"]["Sim/diverged"] = float(len(diverged))
+        self.last_actions = actions
+        self.last_joint_vel = self.joint_vel.clone()
+        self._obs = self._compute_observations()
+        return self._obs, reward, done, extras
+
+    # ================================================================== physics
+    def _simulate(self, actions: torch.Tensor) -> np.ndarray:
+        """Run ``decimation`` substeps; return the ids of diverged simulations."""
+        sim, law = self.sim, self.law
+        if law.base_law != "V" and self.substep_hook is None:
+            sim.t_ctrl.copy_(actions.double() * self._action_scale + self._ctrl_offset)
+            return sim.step(self.decimation)
+        a = actions.double().numpy()
+        diverged: list[np.ndarray] = []
+        qadr, vadr = self.qpos_adr.numpy(), self.qvel_adr.numpy()
+        qd_prev = sim.qvel[:, vadr].copy()
+        for _ in range(self.decimation):
+            q0, qd0 = sim.qpos[:, qadr].copy(), sim.qvel[:, vadr].copy()
+            if law.base_law == "V":
+                sim.ctrl[:] = law.velocity_torque(a, qd0, qd_prev, self.sim_dt)
+            else:
+                sim.ctrl[:] = law.ctrl_from_action(a)
+            diverged.append(sim.step(1))
+            qd_prev = qd0
+            if self.substep_hook is not None:
+                self.substep_hook(q0, qd0, sim.actuator_force.copy(), sim.qfrc_spring[:, vadr].copy())
+        return np.unique(np.concatenate(diverged))
+
+    def _refresh_state(self, ids: torch.Tensor | None = None) -> None:
+        """Read the state views into float32 tensors; with ``ids``, only those rows (in place)."""
+        qpos, qvel, sd = self.sim.t_qpos, self.sim.t_qvel, self.sim.t_sensordata
+        force, spring = self.sim.t_actuator_force, self.sim.t_qfrc_spring
+        if ids is not None:
+            qpos, qvel, sd, force, spring = qpos[ids], qvel[ids], sd[ids], force[ids], spring[ids]
+        # one float32 copy per source array; everything below slices those copies
+        qpos, qvel, sdf = qpos.float(), qvel.float(), sd.float()
+        n = qpos.shape[0]
+        b, v = self.base_qpos, self.base_qvel
+        base_quat = qpos[:, b + 3 : b + 7]
+        foot_force = sdf[:, self.foot_force_idx].view(n, -1, 3)
+        state = {
+            "base_pos": qpos[:, b : b + 3],
+            "base_quat": base_quat,
+            "base_lin_vel": rotate_inverse(base_quat, qvel[:, v : v + 3]),
+            "base_ang_vel": qvel[:, v + 3 : v + 6],  # MuJoCo: body frame already
+            "projected_gravity": rotate_inverse(base_quat, self._gravity[:n]),
+            "joint_pos": qpos[:, self.qpos_adr],
+            "joint_vel": qvel[:, self.qvel_adr],
+            "motor_torque": force.float(),
+            "spring_torque": spring[:, self.qvel_adr].float(),
+            "foot_force": foot_force,
+            "foot_vel": sdf[:, self.foot_vel_idx].view(n, -1, 3),
+            "foot_contact": foot_force[:, :, 2].abs() > 1.0,
+            "termination_contact": (sdf[:, self.term_idx] > 0).any(dim=1),
+            "penalised_contact": sdf[:, self.pen_idx] > 0,
+        }
+        if ids is None:
+            self.__dict__.update(state)
+        else:
+            for name, value in state.items():
+                getattr(self, name)[ids] = value
+
+    def _update_feet(self) -> None:
+        contact_filt = self.foot_contact | self.last_contacts
+        self.first_contact = (self.feet_air_time > 0) & contact_filt
+        self.feet_air_time += self.dt
+
+    def _push(self) -> None:
+        v = self.cfg.env.domain_rand.max_push_vel_xy
+        push = (2.0 * torch.rand(self.num_envs, 2, generator=self.gen) - 1.0) * v
+        self.sim.qvel[:, self.base_qvel : self.base_qvel + 2] = push.double().numpy()
+
+    def _check_terminations(self, diverged: np.ndarray) -> None:
+        t = self.cfg.env.terminations
+        term = torch.zeros(self.num_envs, dtype=torch.bool)
+        if t.contact:
+            term |= self.termination_contact
+        term |= self.projected_gravity[:, 2] > -float(np.cos(t.max_tilt))
+        term |= self.base_pos[:, 2] < t.min_base_height
+        if len(diverged):
+            term[torch.as_tensor(diverged)] = True
+            self.num_diverged += len(diverged)
+        self.time_outs = (self.episode_length_buf > self.max_episode_length) & ~term
+        self.terminated = term
+
+    # ================================================================== resets
+    def reset_idx(self, ids: torch.Tensor) -> None:
+        """Reset environments ``ids``: pose, velocity, friction, added mass, command, buffers."""
+        if len(ids) == 0:
+            return
+        n, init, dr = len(ids), self.cfg.env.init, self.cfg.env.domain_rand
+        np_ids = ids.numpy()
+        model = self.sim.model
+        joint_pos = self.default_joint_pos + (2 * torch.rand(n, self.num_actions, generator=self.gen) - 1) \
+            * init.joint_pos_noise
+        joint_pos = torch.max(torch.min(joint_pos, self.joint_range[:, 1]), self.joint_range[:, 0])
+        qpos = np.tile(model.qpos0, (n, 1))
+        b = self.base_qpos
+        qpos[:, b + 2] = self.robot.nominal_base_height
+        qpos[:, b + 3 : b + 7] = from_yaw(2 * torch.pi * torch.rand(n, generator=self.gen) - torch.pi).numpy()
+        qpos[:, self.qpos_adr.numpy()] = joint_pos.numpy()
+        qvel = np.zeros((n, model.nv))
+        v = self.base_qvel
+        qvel[:, v : v + 3] = ((2 * torch.rand(n, 3, generator=self.gen) - 1) * init.base_lin_vel).numpy()
+        qvel[:, v + 3 : v + 6] = ((2 * torch.rand(n, 3, generator=self.gen) - 1) * init.base_ang_vel).numpy()
+
+        self._randomize_model(ids, dr)
+        # place the lowest foot just above the floor: forward kinematics at the nominal height, then shift
+        self.sim.reset(np_ids, qpos, qvel, stage=mujoco.mjtStage.mjSTAGE_POS)
+        foot_z = self.sim.site_xpos[np_ids][:, self.foot_site_ids, 2].min(axis=1)
+        qpos[:, b + 2] -= foot_z - self.foot_radius - init.spawn_clearance
+        self.sim.qpos[np_ids, b + 2] = qpos[:, b + 2]
+        self.sim.forward(np_ids)
+
+        self.actions[ids] = 0.0
+        self.last_actions[ids] = 0.0
+        self.feet_air_time[ids] = 0.0
+        self.last_contacts[ids] = False
+        self.episode_length_buf[ids] = 0
+        self.commands_gen.resample(ids)
+        if hasattr(self, "joint_pos"):
+            self._refresh_state(ids)
+        else:
+            self._refresh_state()
+        self.last_joint_vel[ids] = self.joint_vel[ids]
+
+    def _randomize_model(self, ids: torch.Tensor, dr: Any) -> None:
+        n, np_ids = len(ids), ids.numpy()
+        if dr.randomize_friction:
+            lo, hi = dr.friction_range
+            mu = lo + (hi - lo) * torch.rand(n, generator=self.gen)
+            self.friction[ids] = mu
+            self._geom_friction[np_ids, :, 0] = mu.double().numpy()[:, None]
+        if self.fixed_added_mass is not None:
+            mass = torch.full((n,), self.fixed_added_mass)
+        else:
+            mass = self.added_mass_lo + (self.added_mass_hi - self.added_mass_lo) * torch.rand(n, generator=self.gen)
+        if (mass != self.added_mass[ids]).any():
+            self.added_mass[ids] = mass
+            # a point mass at the base CoM: the base inertia about its CoM is unchanged
+            self._body_mass[np_ids, self.base_id] = self._base_mass + mass.double().numpy()
+            self.sim.set_const(np_ids)
+
+    def _episode_log(self, ids: torch.Tensor) -> dict[str, float]:
+        log = self.reward_manager.pop_episode_sums(ids, self.episode_length_s)
+        log["Episode_Termination/fall"] = float(self.terminated[ids].float().mean())
+        log["Episode_Termination/time_out"] = float(self.time_outs[ids].float().mean())
+        # curricula: judge full episodes only
+        full = ids[self.time_outs[ids] | self.terminated[ids]]
+        if "tracking_lin_vel" in self.reward_manager.scales and len(full):
+            self._finished_tracking.append(log["rew_tracking_lin_vel"])
+            self._finished_falls.append(log["Episode_Termination/fall"])
+        if self.common_step_counter % self.max_episode_length == 0 and self._finished_tracking:
+            self._update_curricula()
+        log["Curriculum/max_lin_vel_x"] = self.commands_gen.lin_vel_x[1]
+        log["Curriculum/max_added_mass"] = self.added_mass_hi
+        self._metric_logs.append((log, len(ids)))
+        return log
+
+    def pop_metrics(self) -> dict[str, float]:
+        """Episode-weighted means of the episode logs since the last call (for progress files)."""
+        logs, self._metric_logs = self._metric_logs, []
+        total = sum(n for _, n in logs)
+        if not total:
+            return {}
+        keys = {k for log, _ in logs for k in log}
+        return {k: sum(log.get(k, 0.0) * n for log, n in logs) / total for k in sorted(keys)}
+
+    def curriculum_state(self) -> dict[str, Any]:
+        """What a resumed run needs to continue the curricula where they were."""
+        return {"lin_vel_x": list(self.commands_gen.lin_vel_x), "added_mass_hi": self.added_mass_hi,
+                "common_step_counter": self.common_step_counter}
+
+    def load_curriculum_state(self, state: dict[str, Any]) -> None:
+        self.commands_gen.lin_vel_x = [float(v) for v in state["lin_vel_x"]]
+        self.added_mass_hi = float(state["added_mass_hi"])
+        self.common_step_counter = int(state["common_step_counter"])
+
+    def _update_curricula(self) -> None:
+        tracking = float(np.mean(self._finished_tracking))
+        falls = float(np.mean(self._finished_falls))
+        self._finished_tracking.clear()
+        self._finished_falls.clear()
+        max_tracking = self.reward_manager.scales["tracking_lin_vel"] / self.dt  # per second
+        self.commands_gen.update_curriculum(tracking, max_tracking)
+        dr = self.cfg.env.domain_rand
+        good = tracking > self.cfg.env.commands.curriculum_threshold * max_tracking and falls < 0.1
+        if dr.added_mass_curriculum and good:
+            self.added_mass_hi = min(self.added_mass_hi + dr.added_mass_step, float(dr.added_mass_range[1]))
+
+    # ================================================================== observations
+    def _compute_observations(self) -> TensorDict:
+        policy = self.obs_policy.compute(self)
+        critic = self.obs_critic.compute(self)
+        return TensorDict({"policy": policy, "critic": critic}, batch_size=[self.num_envs], device=self.device)
+
+    # ================================================================== design and evaluation controls
+    def set_spring(self, stiffness: np.ndarray, rest_angle: np.ndarray, ids: np.ndarray | None = None) -> None:
+        """Set the PEA spring (physical K ≥ 0, q0) per joint, for all or some environments.
+
+        ``stiffness`` and ``rest_angle`` are (nj,) or (len(ids), nj) in joint order.
+        """
+        if not self.law.uses_spring:
+            raise ControlError(f"control.type={self.law.control_type} has no spring; use control.type=S")
+        stiffness = np.broadcast_to(np.asarray(stiffness, dtype=np.float64), (self.num_envs if ids is None
+                                    else len(ids), self.num_actions))
+        rest_angle = np.broadcast_to(np.asarray(rest_angle, dtype=np.float64), stiffness.shape)
+        for row_k, row_q in zip(stiffness, rest_angle, strict=True):
+            check_spring(row_k, row_q, self.robot.joint_names)
+        sel = slice(None) if ids is None else ids
+        self._jnt_stiffness[sel, self.joint_ids] = stiffness
+        self._qpos_spring[sel, self.qpos_adr.numpy()] = rest_angle
+        self.sim.set_const(None if ids is None else np.asarray(ids))
+        self.spring_stiffness[sel] = torch.as_tensor(stiffness, dtype=torch.float32)
+        self.spring_rest_angle[sel] = torch.as_tensor(rest_angle, dtype=torch.float32)
+
+    def set_spring_from_config(self, spring_cfg: Any) -> None:
+        from legged_design.envs.springs import spring_from_config
+
+        k, q0 = spring_from_config(spring_cfg, self.robot)
+        self.set_spring(k, q0)
+
+    def set_fixed_command(self, command: list[float] | None) -> None:
+        """Give every environment the same fixed (vx, vy, yaw rate) command (evaluation), or None to sample."""
+        self.commands_gen.set_fixed(command)
+
+    def set_fixed_added_mass(self, mass: float | None) -> None:
+        """Use one added base mass for every future reset (evaluation), or None to sample from the range."""
+        if mass is not None and mass < 0:
+            raise ValueError(f"added mass {mass} kg must be non-negative")
+        self.fixed_added_mass = mass
+
+    def reset_all(self) -> TensorDict:
+        self.reset_idx(torch.arange(self.num_envs))
+        self._obs = self._compute_observations()
+        return self._obs
+
+    @property
+    def commands(self) -> torch.Tensor:
+        """Current (vx, vy, yaw rate) commands, (N, 3)."""
+        return self.commands_gen.commands
+
+    @property
+    def step_dt(self) -> float:
+        return self.dt

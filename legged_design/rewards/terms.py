@@ -1,0 +1,197 @@
+"""Reward terms: plain functions of the environment state, each returning ``(num_envs,)``.
+
+The legged_gym set (Rudin et al. 2021) plus the paper's symmetry and torque-sum terms and the state kernels
+that serve as PBRS potentials. A function reads only attributes of its argument, so tests can hand it a
+namespace with the fields it needs. Penalties return positive magnitudes; the configured weight carries the
+sign (``rewards.scales`` in ``conf/rewards/``).
+
+Parameters come from ``env.reward_cfg`` (:class:`legged_design.config.schema.RewardsConfig`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import torch
+
+RewardFn = Callable[[Any], torch.Tensor]
+
+
+def _kernel(x: torch.Tensor, sigma: float) -> torch.Tensor:
+    """Squared-exponential kernel exp(−x²/σ), in (0, 1]."""
+    return torch.exp(-torch.square(x) / sigma)
+
+
+# ---------------------------------------------------------------- task
+def tracking_lin_vel(env: Any) -> torch.Tensor:
+    """exp(−‖c_xy − v_xy‖² / σ_track), body-frame planar velocity."""
+    err = torch.sum(torch.square(env.commands[:, :2] - env.base_lin_vel[:, :2]), dim=1)
+    return torch.exp(-err / env.reward_cfg.tracking_sigma)
+
+
+def tracking_ang_vel(env: Any) -> torch.Tensor:
+    """exp(−(c_yaw − ω_z)² / σ_track)."""
+    err = torch.square(env.commands[:, 2] - env.base_ang_vel[:, 2])
+    return torch.exp(-err / env.reward_cfg.tracking_sigma)
+
+
+# ---------------------------------------------------------------- base motion
+def lin_vel_z(env: Any) -> torch.Tensor:
+    return torch.square(env.base_lin_vel[:, 2])
+
+
+def ang_vel_xy(env: Any) -> torch.Tensor:
+    return torch.sum(torch.square(env.base_ang_vel[:, :2]), dim=1)
+
+
+def orientation(env: Any) -> torch.Tensor:
+    """g_x² + g_y² of the projected gravity (0 when upright)."""
+    return torch.sum(torch.square(env.projected_gravity[:, :2]), dim=1)
+
+
+def base_height(env: Any) -> torch.Tensor:
+    return torch.square(env.base_pos[:, 2] - env.reward_cfg.base_height_target)
+
+
+# ---------------------------------------------------------------- effort and smoothness
+def torques(env: Any) -> torch.Tensor:
+    """Σ τ_m² of the motor torque."""
+    return torch.sum(torch.square(env.motor_torque), dim=1)
+
+
+def torque_sum(env: Any) -> torch.Tensor:
+    """Σ |τ_m|: the paper's torque-sum penalty (realistic torque use for weak motors)."""
+    return torch.sum(torch.abs(env.motor_torque), dim=1)
+
+
+def power(env: Any) -> torch.Tensor:
+    """Σ max(τ_m q̇, 0): positive mechanical motor power [W]."""
+    return torch.sum(torch.clamp(env.motor_torque * env.joint_vel, min=0.0), dim=1)
+
+
+def dof_vel(env: Any) -> torch.Tensor:
+    return torch.sum(torch.square(env.joint_vel), dim=1)
+
+
+def dof_acc(env: Any) -> torch.Tensor:
+    return torch.sum(torch.square((env.last_joint_vel - env.joint_vel) / env.dt), dim=1)
+
+
+def action_rate(env: Any) -> torch.Tensor:
+    return torch.sum(torch.square(env.last_actions - env.actions), dim=1)
+
+
+# ---------------------------------------------------------------- limits and contacts
+def dof_pos_limits(env: Any) -> torch.Tensor:
+    """Σ distance beyond the soft joint limits."""
+    low = (env.soft_joint_limits[:, 0] - env.joint_pos).clamp(min=0.0)
+    high = (env.joint_pos - env.soft_joint_limits[:, 1]).clamp(min=0.0)
+    return torch.sum(low + high, dim=1)
+
+
+def torque_limits(env: Any) -> torch.Tensor:
+    """Σ motor torque beyond ``soft_torque_limit`` × the limit."""
+    excess = env.motor_torque.abs() - env.torque_limit * env.reward_cfg.soft_torque_limit
+    return torch.sum(excess.clamp(min=0.0), dim=1)
+
+
+def collision(env: Any) -> torch.Tensor:
+    """Number of penalised bodies (thighs) touching the floor."""
+    return torch.sum(env.penalised_contact.float(), dim=1)
+
+
+def termination(env: Any) -> torch.Tensor:
+    """1 on a terminal step that is not a time-out."""
+    return env.terminated.float()
+
+
+def feet_air_time(env: Any) -> torch.Tensor:
+    """Σ_feet (t_air − target) at touch-down, only while a planar command is given (legged_gym).
+
+    Reads ``env.first_contact`` and ``env.feet_air_time`` that the environment updates once per step.
+    """
+    reward = torch.sum((env.feet_air_time - env.reward_cfg.feet_air_time_target) * env.first_contact, dim=1)
+    moving = torch.norm(env.commands[:, :2], dim=1) > 0.1
+    return reward * moving
+
+
+def single_stance(env: Any) -> torch.Tensor:
+    """1 when exactly one foot is on the ground (a walking biped; Cassie's ``no_fly``), while moving."""
+    one = torch.sum(env.foot_contact.int(), dim=1) == 1
+    moving = torch.norm(env.commands[:, :2], dim=1) > 0.1
+    return (one & moving).float() + (~moving & env.foot_contact.all(dim=1)).float()
+
+
+def feet_contact_forces(env: Any) -> torch.Tensor:
+    """Σ_feet contact force above ``max_contact_force``."""
+    force = torch.norm(env.foot_force, dim=-1)
+    return torch.sum((force - env.reward_cfg.max_contact_force).clamp(min=0.0), dim=1)
+
+
+def feet_slip(env: Any) -> torch.Tensor:
+    """Σ_feet planar foot speed while in contact."""
+    return torch.sum(torch.norm(env.foot_vel[:, :, :2], dim=-1) * env.foot_contact, dim=1)
+
+
+def stand_still(env: Any) -> torch.Tensor:
+    """Σ |q − q_default| while the command is zero."""
+    still = (torch.norm(env.commands[:, :2], dim=1) < 0.1) & (env.commands[:, 2].abs() < 0.1)
+    return torch.sum(torch.abs(env.joint_pos - env.default_joint_pos), dim=1) * still
+
+
+# ---------------------------------------------------------------- paper: symmetry, and PBRS potentials
+def symmetry(env: Any) -> torch.Tensor:
+    """Left/right symmetry of hip roll and hip pitch (paper Eq. 5, made sensible).
+
+    The printed R = 1/(2·noise_scale) · exp((q1 − q4) + (q2 − q5)) is the exponential of a *signed* sum: it is
+    unbounded and grows with one kind of asymmetry. What it intends, "penalise the difference in joint position
+    of hip roll and hip pitch with a squared-exponential helper", reads as a bounded kernel of the mirrored
+    differences. Bolt's hip-roll axes are both +x, so a mirror-symmetric posture has q_L,HAA = −q_R,HAA; hip
+    pitch swings in antiphase about the default pose while walking, so its symmetric error is the sum of the
+    deviations. Hence, in (0, 1] and maximal for a symmetric gait:
+
+        R = ½ [exp(−(q_L,HAA + q_R,HAA)²/σ) + exp(−((q_L,HFE − d) + (q_R,HFE − d))²/σ)]
+
+    The paper's 1/(2·noise_scale) prefactor becomes the ½ average; σ is ``rewards.kernel_sigma``.
+    """
+    q, d, sigma = env.joint_pos, env.default_joint_pos, env.reward_cfg.kernel_sigma
+    roll = q[:, 0] + q[:, 3]
+    pitch = (q[:, 1] - d[1]) + (q[:, 4] - d[4])
+    return 0.5 * (_kernel(roll, sigma) + _kernel(pitch, sigma))
+
+
+def orientation_kernel(env: Any) -> torch.Tensor:
+    """exp(−(g_x² + g_y²)/σ): uprightness, the PBRS orientation potential."""
+    return torch.exp(-orientation(env) / env.reward_cfg.kernel_sigma)
+
+
+def base_height_kernel(env: Any) -> torch.Tensor:
+    """exp(−((z − z_target)/z_target)²/σ): the PBRS base-height potential (error relative to the target)."""
+    target = env.reward_cfg.base_height_target
+    return _kernel((env.base_pos[:, 2] - target) / target, env.reward_cfg.kernel_sigma)
+
+
+def joint_regularization(env: Any) -> torch.Tensor:
+    """The PBRS joint potential (pbrs-humanoid's Φ_joint, for Bolt's joints):
+
+    ¼ [exp(−q_L,HAA²/σ) + exp(−q_R,HAA²/σ) + exp(−(q_L,HAA + q_R,HAA)²/σ)
+       + exp(−((q_L,HFE − d) + (q_R,HFE − d))²/σ)]
+    """
+    q, d, sigma = env.joint_pos, env.default_joint_pos, env.reward_cfg.kernel_sigma
+    pitch = (q[:, 1] - d[1]) + (q[:, 4] - d[4])
+    return 0.25 * (_kernel(q[:, 0], sigma) + _kernel(q[:, 3], sigma) + _kernel(q[:, 0] + q[:, 3], sigma)
+                   + _kernel(pitch, sigma))
+
+
+#: All reward terms by name. ``STATEFUL`` terms depend on the step history, so they cannot be potentials.
+REWARD_TERMS: dict[str, RewardFn] = {
+    f.__name__: f
+    for f in (
+        tracking_lin_vel, tracking_ang_vel, lin_vel_z, ang_vel_xy, orientation, base_height, torques,
+        torque_sum, power, dof_vel, dof_acc, action_rate, dof_pos_limits, torque_limits, collision,
+        termination, feet_air_time, single_stance, feet_contact_forces, feet_slip, stand_still, symmetry,
+        orientation_kernel, base_height_kernel, joint_regularization,
+    )
+}
+STATEFUL = frozenset({"dof_acc", "action_rate", "termination", "feet_air_time"})

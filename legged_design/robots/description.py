@@ -1,0 +1,161 @@
+"""Robot description: the MJCF plus the facts it cannot hold (joint order, mirror map, motor constants).
+
+Every array in the project that has one entry per actuated joint uses :attr:`RobotDescription.joint_names`
+order. For Bolt that is ``FL_HAA, FL_HFE, FL_KFE, FR_HAA, FR_HFE, FR_KFE``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import yaml
+
+#: Directory holding the bundled robot models (``resources/robots/<name>/``).
+ROBOTS_DIR = Path(__file__).resolve().parents[2] / "resources" / "robots"
+
+
+class RobotDescriptionError(ValueError):
+    """A robot description (MJCF or its YAML) is missing or inconsistent."""
+
+
+@dataclass(frozen=True)
+class ActuatorConstants:
+    """Motor and transmission constants, identical for all joints of the robot."""
+
+    torque_limit: float
+    """Peak joint torque the motor can produce [N·m]."""
+    torque_constant: float
+    """Motor torque constant K_t [N·m/A], motor side."""
+    gear_ratio: float
+    """Transmission ratio N (joint torque = N · K_t · i)."""
+    phase_resistance: float
+    """Phase resistance R [Ω] used for Joule losses."""
+    velocity_limit: float
+    """Joint speed limit [rad/s]."""
+    armature: float
+    """Rotor inertia reflected to the joint [kg·m²]."""
+
+    def joule_power(self, tau: np.ndarray) -> np.ndarray:
+        """Copper loss R · (τ / (N K_t))² [W] for joint torques ``tau`` (per-phase equivalent current)."""
+        current = tau / (self.gear_ratio * self.torque_constant)
+        return self.phase_resistance * current**2
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """What the project needs to know about a legged robot, beyond its MJCF."""
+
+    name: str
+    mjcf_path: Path
+    base_body: str
+    joint_names: tuple[str, ...]
+    mirror_index: np.ndarray
+    mirror_sign: np.ndarray
+    default_joint_pos: np.ndarray
+    nominal_base_height: float
+    foot_sensors: tuple[str, ...]
+    foot_sites: tuple[str, ...]
+    foot_velocity_sensors: tuple[str, ...]
+    termination_sensors: tuple[str, ...]
+    penalised_sensors: tuple[str, ...]
+    actuator: ActuatorConstants
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.joint_names)
+
+    def joint_index(self, name: str) -> int:
+        """Index of joint ``name`` in the project's joint order."""
+        try:
+            return self.joint_names.index(name)
+        except ValueError:
+            raise RobotDescriptionError(
+                f"unknown joint name {name!r} for robot {self.name}; valid names: {', '.join(self.joint_names)}"
+            ) from None
+
+    def joint_vector(self, values: dict[str, float], what: str = "value") -> np.ndarray:
+        """Turn a ``{joint name: value}`` mapping into an array in joint order; every joint must be given."""
+        unknown = sorted(set(values) - set(self.joint_names))
+        if unknown:
+            raise RobotDescriptionError(
+                f"unknown joint name(s) {unknown} in {what}; valid names: {', '.join(self.joint_names)}"
+            )
+        missing = [n for n in self.joint_names if n not in values]
+        if missing:
+            raise RobotDescriptionError(f"{what} lacks joint(s) {missing}; give one entry per joint")
+        return np.array([float(values[n]) for n in self.joint_names])
+
+    def mirror_joints(self, x: np.ndarray) -> np.ndarray:
+        """Left/right mirror of a joint-space array (last axis in joint order)."""
+        return x[..., self.mirror_index] * self.mirror_sign
+
+    def load_model(self) -> mujoco.MjModel:
+        """Compile the MJCF."""
+        return mujoco.MjModel.from_xml_path(str(self.mjcf_path))
+
+
+def load_robot(name_or_path: str | Path = "bolt") -> RobotDescription:
+    """Load a robot by bundled name (``"bolt"``) or by the path of its ``robot.yaml``.
+
+    Checks that every joint, sensor and site the YAML names exists in the MJCF, so that a typo fails here with
+    the name, not later as an index error.
+    """
+    path = Path(name_or_path)
+    if path.suffix not in (".yaml", ".yml"):
+        path = ROBOTS_DIR / str(name_or_path) / "robot.yaml"
+    if not path.is_file():
+        bundled = sorted(p.name for p in ROBOTS_DIR.iterdir() if (p / "robot.yaml").is_file())
+        raise RobotDescriptionError(f"robot description {path} not found; bundled robots: {bundled}")
+    spec = yaml.safe_load(path.read_text())
+    mjcf = (path.parent / spec["mjcf"]).resolve()
+    if not mjcf.is_file():
+        raise RobotDescriptionError(f"MJCF file {mjcf} named by {path} is missing")
+    joints = tuple(spec["joints"])
+    default = spec["default_joint_pos"]
+    desc = RobotDescription(
+        name=spec["name"],
+        mjcf_path=mjcf,
+        base_body=spec["base_body"],
+        joint_names=joints,
+        mirror_index=np.asarray(spec["mirror_index"], dtype=np.int64),
+        mirror_sign=np.asarray(spec["mirror_sign"], dtype=np.float64),
+        default_joint_pos=np.array([float(default[n]) for n in joints]),
+        nominal_base_height=float(spec["nominal_base_height"]),
+        foot_sensors=tuple(spec["foot_sensors"]),
+        foot_sites=tuple(spec["foot_sites"]),
+        foot_velocity_sensors=tuple(spec.get("foot_velocity_sensors", ())),
+        termination_sensors=tuple(spec["termination_sensors"]),
+        penalised_sensors=tuple(spec.get("penalised_sensors", ())),
+        actuator=ActuatorConstants(**{k: float(v) for k, v in spec["actuator"].items()}),
+    )
+    _check_against_model(desc, desc.load_model())
+    return desc
+
+
+def _check_against_model(desc: RobotDescription, model: mujoco.MjModel) -> None:
+    def names(objtype: mujoco.mjtObj, count: int) -> set[str]:
+        return {mujoco.mj_id2name(model, objtype, i) for i in range(count)}
+
+    checks = [
+        ("joint", desc.joint_names, names(mujoco.mjtObj.mjOBJ_JOINT, model.njnt)),
+        ("actuator", desc.joint_names, names(mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu)),
+        ("sensor", desc.foot_sensors + desc.foot_velocity_sensors + desc.termination_sensors
+         + desc.penalised_sensors,
+         names(mujoco.mjtObj.mjOBJ_SENSOR, model.nsensor)),
+        ("site", desc.foot_sites, names(mujoco.mjtObj.mjOBJ_SITE, model.nsite)),
+        ("body", (desc.base_body,), names(mujoco.mjtObj.mjOBJ_BODY, model.nbody)),
+    ]
+    for kind, wanted, present in checks:
+        missing = [n for n in wanted if n not in present]
+        if missing:
+            raise RobotDescriptionError(f"{desc.mjcf_path.name} has no {kind} named {missing}")
+    if len(desc.mirror_index) != desc.num_joints or sorted(desc.mirror_index) != list(range(desc.num_joints)):
+        raise RobotDescriptionError("mirror_index must be a permutation of the joint indices")
+    # Actuator i must drive joint i: the control code writes ctrl in joint order.
+    for i, name in enumerate(desc.joint_names):
+        jid = model.actuator_trnid[i, 0]
+        if mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, jid) != name:
+            raise RobotDescriptionError(f"actuator {i} must drive joint {name} (joint order = actuator order)")

@@ -1,0 +1,80 @@
+"""What every stage shares: the Hydra entry decorator, seeding, threads, run directories, JSON output."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from legged_design.config import CONF_DIR
+
+
+def stage_main(func: Callable[[DictConfig], Any]) -> Callable[[], Any]:
+    """Wrap ``func(cfg)`` as a Hydra entry point on ``conf/config.yaml``.
+
+    Known input errors (missing files, bad values) print one line naming the problem, not a traceback.
+    """
+
+    @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
+    def _main(cfg: DictConfig) -> Any:
+        try:
+            return func(cfg)
+        except (FileNotFoundError, ValueError, KeyError, FloatingPointError) as err:
+            if os.environ.get("LEGGED_DESIGN_DEBUG"):
+                raise
+            print(f"error: {err}", file=sys.stderr)
+            sys.exit(2)
+
+    _main.__doc__ = func.__doc__
+    return _main
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def set_torch_threads(n: int) -> None:
+    if n > 0:
+        torch.set_num_threads(n)
+
+
+def run_dir(cfg: Any) -> Path:
+    path = Path(str(cfg.run_dir))
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write JSON atomically (a killed stage never leaves a half-written result)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=_to_builtin))
+    tmp.replace(path)
+
+
+def _to_builtin(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    if isinstance(obj, DictConfig):
+        return OmegaConf.to_container(obj, resolve=True)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def save_config(cfg: DictConfig, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    OmegaConf.save(cfg, path, resolve=True)

@@ -1,0 +1,27 @@
+# Robot description beside bolt.xml: what the MJCF cannot say. Read by legged_design.robots.
+name: bolt
+mjcf: bolt.xml
+base_body: base_link
+# Joint order of every array in the project (observations, actions, roll-outs, designs).
+joints: [FL_HAA, FL_HFE, FL_KFE, FR_HAA, FR_HFE, FR_KFE]
+# Left/right mirror: joint i of the mirrored robot is sign[i] * q[mirror[i]].
+# Both HAA axes are +x (not mirrored), so hip roll flips sign; HFE/KFE axes are +y on both legs.
+mirror_index: [3, 4, 5, 0, 1, 2]
+mirror_sign: [-1, 1, 1, -1, 1, 1]
+# Standing pose (rad): the hardware's nominal posture, HAA axis 0.3374 m above the floor.
+default_joint_pos: {FL_HAA: 0.0, FL_HFE: 0.785398, FL_KFE: -1.570796, FR_HAA: 0.0, FR_HFE: 0.785398, FR_KFE: -1.570796}
+nominal_base_height: 0.3374
+foot_sensors: [FL_foot_contact, FR_foot_contact]
+foot_sites: [FL_FOOT, FR_FOOT]
+foot_velocity_sensors: [FL_foot_vel, FR_foot_vel]
+# Sensors whose contact with the floor ends an episode (body, hip modules, thighs).
+termination_sensors: [base_contact, FL_shoulder_contact, FR_shoulder_contact, FL_thigh_contact, FR_thigh_contact]
+# Bodies whose contact is penalised (the same bodies here).
+penalised_sensors: [FL_thigh_contact, FR_thigh_contact]
+actuator:
+  torque_limit: 2.7          # N·m at the joint: Kt 0.025 N·m/A x 9 x 12 A
+  torque_constant: 0.025     # N·m/A, motor side
+  gear_ratio: 9.0            # two-stage belt 3:1 x 3:1
+  phase_resistance: 0.2324751  # Ohm, phase-neutral
+  velocity_limit: 69.8       # rad/s at the joint (6 krpm motor setting)
+  armature: 0.00036207       # kg·m², 81 x rotor inertia
