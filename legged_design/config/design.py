@@ -86,7 +86,8 @@ class BOConfig:
     max_tree_depth: int = 6  # NUTS maximum tree depth
     num_restarts: int = 10  # L-BFGS-B restarts of the acquisition optimiser
     raw_samples: int = 512  # Sobol points scored to pick the restarts
-    noise_variance_rel: float | None = 1e-6  # fixed noise variance relative to Var(J); None: infer noise
+    noise_variance_rel: float | None = 1e-5  # fixed noise variance relative to Var(y); None: infer noise
+    log_transform: bool = True  # model y = -log(J - min J + s) (J spans decades over the box; see bo.py)
     lhs_optimization: str | None = None  # scipy LatinHypercube optimization ("random-cd", "lloyd" or None)
     eval_batch_size: int = 1  # initial-design points per objective call (each persisted after its call)
     progress: bool = True  # tqdm progress bar with the best J so far

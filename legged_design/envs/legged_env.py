@@ -140,8 +140,6 @@ class LeggedEnv(VecEnv):
         self.obs_critic = ObservationGroup(self, critic_terms, False, 0.0, obs.clip)
 
         if self.law.uses_spring:
-            self._jnt_stiffness = self.sim.expand("jnt_stiffness")
-            self._qpos_spring = self.sim.expand("qpos_spring")
             self.set_spring_from_config(c.spring)
 
         self._refresh_state()
@@ -428,9 +426,7 @@ class LeggedEnv(VecEnv):
         for row_k, row_q in zip(stiffness, rest_angle, strict=True):
             check_spring(row_k, row_q, self.robot.joint_names)
         sel = slice(None) if ids is None else ids
-        self._jnt_stiffness[sel, self.joint_ids] = stiffness
-        self._qpos_spring[sel, self.qpos_adr.numpy()] = rest_angle
-        self.sim.set_const(None if ids is None else np.asarray(ids))
+        self.sim.set_joint_springs(self.joint_ids, stiffness, rest_angle, ids)
         self.spring_stiffness[sel] = torch.as_tensor(stiffness, dtype=torch.float32)
         self.spring_rest_angle[sel] = torch.as_tensor(rest_angle, dtype=torch.float32)
 

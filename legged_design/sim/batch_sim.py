@@ -108,6 +108,19 @@ class BatchSim:
         """Live ``(num_envs, ...)`` per-simulation values of model field ``name`` (see mujoco.batch)."""
         return self.batch.expand(name)
 
+    def set_joint_springs(self, joint_ids: np.ndarray, stiffness: np.ndarray, rest_angle: np.ndarray,
+                          ids: np.ndarray | None = None) -> None:
+        """Passive joint springs τ = −K (q − q0) on hinge joints ``joint_ids``, per simulation.
+
+        ``stiffness`` and ``rest_angle`` broadcast to (len(ids) or num_envs, len(joint_ids)). MuJoCo applies
+        them at every substep from the measured angle (``qfrc_spring``).
+        """
+        sel = slice(None) if ids is None else np.asarray(ids)
+        qadr = self.model.jnt_qposadr[joint_ids]
+        self.expand("jnt_stiffness")[sel, joint_ids] = stiffness
+        self.expand("qpos_spring")[sel, qadr] = rest_angle
+        self.set_const(None if ids is None else np.asarray(ids))
+
     def set_const(self, ids: np.ndarray | None = None) -> None:
         """Recompute constants derived from edited model fields (e.g. after a body mass change)."""
         self.batch.set_const(ids)
@@ -125,7 +138,8 @@ class BatchSim:
 
     # ------------------------------------------------------------------ divergence
     def _divergence_counts(self) -> np.ndarray:
-        return self.batch.warning[:, _DIVERGENCE_WARNINGS, 0].sum(axis=1)
+        # mjWarningStat rows are (lastinfo, number)
+        return self.batch.warning[:, _DIVERGENCE_WARNINGS, 1].sum(axis=1)
 
     def _collect_diverged(self, failed: np.ndarray) -> np.ndarray:
         counts = self._divergence_counts()

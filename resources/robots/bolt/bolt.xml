@@ -134,7 +134,9 @@
   </sensor>
 
   <keyframe>
-    <!-- standing pose: HFE = pi/4, KFE = -pi/2, feet on the floor (HAA axis 0.3374 m above it) -->
-    <key name="stand" qpos="0 0 0.3374 1 0 0 0  0 0.785398 -1.570796  0 0.785398 -1.570796"/>
+    <!-- hardware nominal pose: HFE = pi/4, KFE = -pi/2, feet on the floor (HAA axis 0.3374 m above it) -->
+    <key name="nominal" qpos="0 0 0.3374 1 0 0 0  0 0.785398 -1.570796  0 0.785398 -1.570796"/>
+    <!-- balanced standing pose (CoM above the feet): HFE = 0.8636, KFE = -pi/2 -->
+    <key name="stand" qpos="0 0 0.3366 1 0 0 0  0 0.8636 -1.570796  0 0.8636 -1.570796"/>
   </keyframe>
 </mujoco>

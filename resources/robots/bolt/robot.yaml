@@ -8,9 +8,11 @@ joints: [FL_HAA, FL_HFE, FL_KFE, FR_HAA, FR_HFE, FR_KFE]
 # Both HAA axes are +x (not mirrored), so hip roll flips sign; HFE/KFE axes are +y on both legs.
 mirror_index: [3, 4, 5, 0, 1, 2]
 mirror_sign: [-1, 1, 1, -1, 1, 1]
-# Standing pose (rad): the hardware's nominal posture, HAA axis 0.3374 m above the floor.
-default_joint_pos: {FL_HAA: 0.0, FL_HFE: 0.785398, FL_KFE: -1.570796, FR_HAA: 0.0, FR_HFE: 0.785398, FR_KFE: -1.570796}
-nominal_base_height: 0.3374
+# Standing pose (rad). The hardware's nominal posture (HFE pi/4, KFE -pi/2) puts the whole-body CoM 19 mm
+# behind the point feet, so the robot tips back; 4.5 deg more hip flexion (HFE 0.8636) brings the CoM above
+# the feet. HAA axis height at this pose: 0.3366 m.
+default_joint_pos: {FL_HAA: 0.0, FL_HFE: 0.8636, FL_KFE: -1.570796, FR_HAA: 0.0, FR_HFE: 0.8636, FR_KFE: -1.570796}
+nominal_base_height: 0.3366
 foot_sensors: [FL_foot_contact, FR_foot_contact]
 foot_sites: [FL_FOOT, FR_FOOT]
 foot_velocity_sensors: [FL_foot_vel, FR_foot_vel]

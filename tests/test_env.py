@@ -1,0 +1,133 @@
+"""LeggedEnv as an rsl_rl VecEnv: observation layouts, step contract, control types, bad inputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from hydra.errors import ConfigCompositionException
+from omegaconf import open_dict
+
+from legged_design.config.schema import ObsTermConfig
+from legged_design.control import ControlError
+from legged_design.envs.legged_env import LeggedEnv
+from legged_design.envs.observations import ObservationError
+from legged_design.envs.springs import SpringFileError
+from legged_design.rewards.pbrs import RewardConfigError
+
+
+def test_default_and_paper_observation_layouts(make_cfg):
+    env = LeggedEnv(make_cfg("env.num_envs=4"))
+    assert env.obs_policy.dim == 33
+    assert [n for n, _ in env.obs_policy.layout()][0] == "base_height"
+    paper = LeggedEnv(make_cfg("env.num_envs=4", "env/observations=paper"))
+    assert paper.obs_policy.dim == 39  # the paper's 33 + the previous action
+    assert dict(paper.obs_policy.layout()) == {
+        "base_pos": 3, "base_quat": 4, "base_lin_vel": 3, "base_ang_vel": 3, "joint_pos": 6, "joint_vel": 6,
+        "commands": 3, "foot_contact": 2, "projected_gravity": 3, "last_action": 6,
+    }
+    obs = paper.get_observations()
+    assert obs["critic"].shape == (4, 39 + 1 + 1 + 12)  # + friction, added mass, spring (K, q0)
+
+
+def test_step_contract_fresh_tensors_dones_and_time_outs(make_cfg):
+    env = LeggedEnv(make_cfg("env.num_envs=6", "env.episode_length_s=0.1"))
+    first = env.get_observations()
+    kept = first["policy"].clone()
+    obs, reward, done, extras = env.step(torch.zeros(6, 6))
+    assert obs["policy"].data_ptr() != first["policy"].data_ptr()
+    torch.testing.assert_close(first["policy"], kept)  # the previous observation was not touched
+    assert reward.shape == (6,) and done.shape == (6,)
+    for _ in range(12):  # 0.1 s episodes end by time-out
+        obs, reward, done, extras = env.step(torch.zeros(6, 6))
+        if done.any():
+            break
+    assert done.any()
+    assert (extras["time_outs"] <= done).all()
+    assert extras["time_outs"].any()
+    assert any(k.startswith("rew_") for k in extras["log"])
+
+
+@pytest.mark.parametrize("control", ["P", "V", "T", "S"])
+def test_every_control_type_steps_and_limits_motor_torque(make_cfg, control):
+    env = LeggedEnv(make_cfg(f"control={control}", "env.num_envs=8"))
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(20):
+        obs, reward, done, _ = env.step(3.0 * torch.randn(8, 6, generator=gen))
+        assert torch.isfinite(obs["policy"]).all() and torch.isfinite(reward).all()
+        assert env.motor_torque.abs().max() <= env.torque_limit + 1e-6
+
+
+def test_p_law_matches_the_formula(make_cfg):
+    env = LeggedEnv(make_cfg("control=P", "env.num_envs=4"))
+    env.substep_hook = hook = _Recorder()
+    action = 0.3 * torch.ones(4, 6)
+    env.step(action)
+    q, qd, tau = hook.q[-1], hook.qd[-1], hook.tau[-1]
+    law = env.law
+    expected = law.kp * (0.3 * law.action_scale + law.default_joint_pos - q) - law.kd * qd
+    np.testing.assert_allclose(tau, np.clip(expected, -2.7, 2.7), rtol=1e-6, atol=1e-7)  # float32 action
+
+
+def test_spring_acts_on_the_measured_angle_and_not_on_the_motor(make_cfg):
+    env = LeggedEnv(make_cfg("control=S", "env.num_envs=3",
+                             "control.spring.stiffness={HAA: 0.5, HFE: 1.0, KFE: 2.0}",
+                             "control.spring.rest_angle={FL_HAA: 0.1, FR_HAA: -0.1, HFE: 0.5, KFE: -1.0}"))
+    env.substep_hook = hook = _Recorder()
+    env.step(torch.zeros(3, 6))
+    k = np.array([0.5, 1.0, 2.0, 0.5, 1.0, 2.0])
+    q0 = np.array([0.1, 0.5, -1.0, -0.1, 0.5, -1.0])
+    np.testing.assert_allclose(hook.spring[-1], -k * (hook.q[-1] - q0), atol=1e-9)
+    np.testing.assert_allclose(hook.tau[-1], 0.0, atol=1e-12)  # T base law, zero action: no motor torque
+
+
+def test_added_mass_is_applied_per_environment(make_cfg):
+    env = LeggedEnv(make_cfg("env.num_envs=4"))
+    env.set_fixed_added_mass(3.0)
+    env.reset_all()
+    base = env.base_id
+    assert env.sim.batch.expanded("body_mass")[:, base] == pytest.approx(0.63446156 + 3.0)
+    assert (env.added_mass == 3.0).all()
+
+
+def test_mirror_is_an_involution(make_cfg):
+    env = LeggedEnv(make_cfg("env.num_envs=5"))
+    for _ in range(5):
+        obs, *_ = env.step(torch.randn(5, 6))
+    for group in (env.obs_policy, env.obs_critic):
+        x = group.compute(env)
+        torch.testing.assert_close(group.mirror(env, group.mirror(env, x)), x)
+
+
+def test_bad_inputs_give_one_line_errors(make_cfg, tmp_path):
+    env = LeggedEnv(make_cfg("env.num_envs=2"))
+    with pytest.raises(ValueError, match=r"actions have shape \(2, 5\); expected .* \(2, 6\)"):
+        env.step(torch.zeros(2, 5))
+    with pytest.raises(ControlError, match="negative"):
+        LeggedEnv(make_cfg("control=S", "env.num_envs=2", "control.spring.stiffness={HAA: -1.0, HFE: 0, KFE: 0}"))
+    with pytest.raises(ControlError, match="matches no joint"):
+        LeggedEnv(make_cfg("env.num_envs=2", "++control.kp.HIP=1.0"))
+    with pytest.raises(ControlError, match="control.type='X'"):
+        LeggedEnv(make_cfg("env.num_envs=2", "control.type=X"))
+    with pytest.raises(SpringFileError, match="not found; run the optimize stage"):
+        LeggedEnv(make_cfg("control=S", "env.num_envs=2", f"control.spring.theta_file={tmp_path / 'no.json'}"))
+    with pytest.raises(RewardConfigError, match="unknown reward term 'tracking'"):
+        LeggedEnv(make_cfg("env.num_envs=2", "+rewards.scales.tracking=1.0"))
+    cfg = make_cfg("env.num_envs=2")
+    with open_dict(cfg):
+        cfg.env.observations.policy["height"] = ObsTermConfig()
+    with pytest.raises(ObservationError, match="unknown observation term 'height'"):
+        LeggedEnv(cfg)
+    with pytest.raises(ConfigCompositionException):
+        make_cfg("env.num_envs=many")
+
+
+class _Recorder:
+    def __init__(self) -> None:
+        self.q, self.qd, self.tau, self.spring = [], [], [], []
+
+    def __call__(self, q, qd, tau, spring) -> None:
+        self.q.append(q)
+        self.qd.append(qd)
+        self.tau.append(tau)
+        self.spring.append(spring)
