@@ -215,6 +215,8 @@ class TrainConfig:
 
 @dataclass
 class PlayConfig:
+    stage: str = "train"
+    """Which trained policy to evaluate: ``train`` or ``retrain``."""
     num_envs: int = 50
     duration_s: float = 10.0
     settle_s: float = 2.0

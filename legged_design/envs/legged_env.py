@@ -1,5 +1,8 @@
 """LeggedEnv: legged_gym's ``LeggedRobot`` step logic on batched MuJoCo, as an rsl_rl ``VecEnv``.
 
+All buffer updates run under ``torch.inference_mode`` (as rsl_rl's collection loop does), so the env can be
+stepped both inside and outside it.
+
 One policy step (``step``):
 
 1. clip the actions, cache the PBRS potentials Φ(s);
@@ -181,6 +184,7 @@ class LeggedEnv(VecEnv):
     def get_observations(self) -> TensorDict:
         return self._obs
 
+    @torch.inference_mode()
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         if actions.shape != (self.num_envs, self.num_actions):
             raise ValueError(
@@ -302,6 +306,7 @@ class LeggedEnv(VecEnv):
         self.terminated = term
 
     # ================================================================== resets
+    @torch.inference_mode()
     def reset_idx(self, ids: torch.Tensor) -> None:
         """Reset environments ``ids``: pose, velocity, friction, added mass, command, buffers."""
         if len(ids) == 0:
@@ -413,6 +418,7 @@ class LeggedEnv(VecEnv):
         return TensorDict({"policy": policy, "critic": critic}, batch_size=[self.num_envs], device=self.device)
 
     # ================================================================== design and evaluation controls
+    @torch.inference_mode()
     def set_spring(self, stiffness: np.ndarray, rest_angle: np.ndarray, ids: np.ndarray | None = None) -> None:
         """Set the PEA spring (physical K ≥ 0, q0) per joint, for all or some environments.
 
@@ -446,6 +452,7 @@ class LeggedEnv(VecEnv):
             raise ValueError(f"added mass {mass} kg must be non-negative")
         self.fixed_added_mass = mass
 
+    @torch.inference_mode()
     def reset_all(self) -> TensorDict:
         self.reset_idx(torch.arange(self.num_envs))
         self._obs = self._compute_observations()

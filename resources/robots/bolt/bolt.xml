@@ -15,6 +15,8 @@
   </visual>
 
   <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.45 0.6 0.75" rgb2="0.05 0.07 0.1" width="512"
+             height="512"/>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.22 0.25 0.30" rgb2="0.30 0.33 0.38" width="512"
              height="512"/>
     <material name="grid" texture="grid" texrepeat="8 8" texuniform="true" reflectance="0.1"/>
@@ -46,7 +48,7 @@
       <!-- box enclosing the simplified body mesh -->
       <geom name="base" type="box" pos="0.0133 0 0.0287" size="0.0773 0.0821 0.0472" material="body"/>
       <site name="imu" pos="-0.00013 -0.00635 0.0774" size="0.01"/>
-      <camera name="track" mode="trackcom" pos="0.9 -1.3 0.25" xyaxes="0.82 0.57 0 -0.12 0.17 0.98"/>
+      <camera name="track" mode="trackcom" pos="0.6 -0.9 0.15" xyaxes="0.83 0.56 0 -0.1 0.15 0.98"/>
 
       <!-- left leg (FL_*: the names come from Solo's front legs) -->
       <body name="FL_SHOULDER" pos="0 0.0636 0">

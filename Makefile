@@ -1,0 +1,81 @@
+# legged_design: one target per pipeline stage. Every target creates the virtual environment when missing.
+# Variables: NAME (run name, outputs in runs/$(NAME)/), PRESET (quick | paper | tiny), ARGS (extra Hydra overrides).
+PYTHON ?= python3
+VENV ?= .venv
+TORCH ?= torch==2.13.0
+NAME ?= default
+PRESET ?= quick
+ARGS ?=
+PY := $(VENV)/bin/python
+RUN := $(PY) -m legged_design
+OVR := name=$(NAME) preset=$(PRESET) $(ARGS)
+
+.PHONY: help install test test-all lint bench bench-env bench-objective train play eval-walk tensorboard \
+        rollout optimize compare-optimizers retrain velocity cot report pipeline clean-runs
+
+help:  ## list the targets
+	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-20s %s\n", $$1, $$2}'
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --upgrade "pip>=24"
+	$(VENV)/bin/pip install "$(TORCH)"
+	$(VENV)/bin/pip install -e ".[dev]"
+
+install: $(PY)  ## create .venv: torch (CPU wheel) first, then the project with dev extras
+
+test: $(PY)  ## run the test suite (tiny configs, real MuJoCo / rsl_rl / BoTorch)
+	$(PY) -m pytest -q -m "not slow"
+
+test-all: $(PY)  ## the test suite including the slow end-to-end test
+	$(PY) -m pytest -q
+
+lint: $(PY)  ## ruff
+	$(VENV)/bin/ruff check legged_design tests benchmarks
+
+bench: bench-env bench-objective  ## all benchmarks
+
+bench-env: $(PY)  ## env vs raw batched MuJoCo vs naive loop -> runs/bench/env.json
+	$(PY) benchmarks/bench_env.py
+
+bench-objective: $(PY)  ## batched design objective throughput (theta/s)
+	$(PY) benchmarks/bench_objective.py
+
+train: $(PY)  ## stage 1: train a policy -> runs/$(NAME)/train/
+	$(RUN).train $(OVR)
+
+play: $(PY)  ## evaluate a trained policy, write a video, export ONNX + TorchScript
+	$(RUN).play $(OVR)
+
+eval-walk: $(PY)  ## walking quality (tracking, falls) -> runs/$(NAME)/train/eval.json
+	$(RUN).play $(OVR) play.video=false play.export=false
+
+tensorboard: $(PY)  ## serve TensorBoard on runs/
+	$(VENV)/bin/tensorboard --logdir runs --bind_all
+
+rollout: $(PY)  ## stage 2: record q, qd, tau at each added mass -> runs/$(NAME)/rollouts/
+	$(RUN).rollout $(OVR)
+
+optimize: $(PY)  ## stage 3: BO of the PEA parameters per mass -> runs/$(NAME)/design/
+	$(RUN).optimize $(OVR)
+
+compare-optimizers: $(PY)  ## BO vs grid vs random on the +3 kg roll-out -> runs/$(NAME)/design/compare.json
+	$(PY) benchmarks/compare_optimizers.py --rollout runs/$(NAME)/rollouts/mass_3.npz --out runs/$(NAME)/design
+
+retrain: $(PY)  ## stage 4: retrain with the optimal springs (control type S) -> runs/$(NAME)/retrain/
+	$(RUN).retrain $(OVR)
+
+velocity: $(PY)  ## maximum forward velocity, baseline vs PEA -> runs/$(NAME)/eval/velocity.json
+	$(RUN).velocity $(OVR)
+
+cot: $(PY)  ## cost of transport over velocities and masses -> runs/$(NAME)/eval/cot.json
+	$(RUN).cot $(OVR)
+
+report: $(PY)  ## figures and tables -> runs/$(NAME)/report/index.html
+	$(RUN).report $(OVR)
+
+pipeline: $(PY)  ## all stages into runs/$(NAME)/, skipping finished ones
+	$(RUN).pipeline $(OVR)
+
+clean-runs:  ## delete all outputs under runs/
+	rm -rf runs

@@ -1,0 +1,149 @@
+"""Run a trained policy under fixed conditions and measure what it does.
+
+Evaluation environments are the training environment with observation noise, pushes, friction randomisation
+and curricula off, a fixed command and a fixed added base mass, and episodes long enough never to time out.
+A robot that falls is marked and its later samples are excluded (the environment resets it automatically).
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from legged_design.envs.legged_env import LeggedEnv
+
+
+def eval_config(cfg: DictConfig, num_envs: int, duration_s: float, control_overrides: dict | None = None,
+                torque_limit: float | None = None) -> DictConfig:
+    """A copy of ``cfg`` for evaluation (see the module docstring)."""
+    cfg = copy.deepcopy(cfg)
+    with open_dict(cfg):
+        cfg.env.num_envs = int(num_envs)
+        cfg.env.episode_length_s = float(duration_s) + 5.0
+        cfg.env.observations.add_noise = False
+        cfg.env.domain_rand.push_robots = False
+        cfg.env.domain_rand.randomize_friction = False
+        cfg.env.domain_rand.added_mass_curriculum = False
+        cfg.env.commands.curriculum = False
+        if torque_limit is not None:
+            cfg.control.torque_limit = float(torque_limit)
+        for key, value in (control_overrides or {}).items():
+            OmegaConf.update(cfg, f"control.{key}", value, merge=False)
+    return cfg
+
+
+@dataclass
+class PolicyRun:
+    """Per-step records of an evaluation run: arrays (T, N, ...) at the policy rate, plus substep records."""
+
+    dt: float
+    command: np.ndarray
+    added_mass: float
+    base_lin_vel: np.ndarray
+    base_ang_vel: np.ndarray
+    base_height: np.ndarray
+    motor_torque: np.ndarray
+    joint_vel: np.ndarray
+    alive: np.ndarray
+    """(T, N) bool: the robot had not fallen yet at this sample."""
+    fell: np.ndarray
+    """(N,) bool: the robot fell during the measured window."""
+    substeps: dict[str, np.ndarray] = field(default_factory=dict)
+    """With substep recording: q, qd, tau, tau_spring (T·decimation, N, nj) and dt_substep."""
+
+    @property
+    def num_robots(self) -> int:
+        return self.alive.shape[1]
+
+
+class _SubstepRecorder:
+    def __init__(self) -> None:
+        self.q: list[np.ndarray] = []
+        self.qd: list[np.ndarray] = []
+        self.tau: list[np.ndarray] = []
+        self.spring: list[np.ndarray] = []
+        self.active = False
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, spring: np.ndarray) -> None:
+        if self.active:
+            self.q.append(q)
+            self.qd.append(qd)
+            self.tau.append(tau)
+            self.spring.append(spring)
+
+
+def run_policy(env: LeggedEnv, policy: Any, command: list[float], added_mass: float, duration_s: float,
+               settle_s: float, record_substeps: bool = False) -> PolicyRun:
+    """Reset all robots with ``command`` and ``added_mass``, let them settle, then record ``duration_s``."""
+    env.set_fixed_command(list(command))
+    env.set_fixed_added_mass(float(added_mass))
+    obs = env.reset_all()
+    recorder = _SubstepRecorder() if record_substeps else None
+    env.substep_hook = recorder
+    settle, steps = round(settle_s / env.dt), max(1, round(duration_s / env.dt))
+    n = env.num_envs
+    fell = np.zeros(n, dtype=bool)
+    rec: dict[str, list[np.ndarray]] = {k: [] for k in ("lin", "ang", "z", "tau", "qd", "alive")}
+    with torch.inference_mode():
+        for t in range(settle + steps):
+            if recorder is not None:
+                recorder.active = t >= settle
+            obs, _, _, _ = env.step(policy(obs))
+            if t < settle:
+                continue
+            alive = ~fell & ~env.terminated.numpy()
+            fell |= env.terminated.numpy()
+            rec["lin"].append(env.base_lin_vel.numpy().copy())
+            rec["ang"].append(env.base_ang_vel.numpy().copy())
+            rec["z"].append(env.base_pos[:, 2].numpy().copy())
+            rec["tau"].append(env.motor_torque.numpy().copy())
+            rec["qd"].append(env.joint_vel.numpy().copy())
+            rec["alive"].append(alive)
+    env.substep_hook = None
+    run = PolicyRun(
+        dt=env.dt, command=np.asarray(command, dtype=float), added_mass=float(added_mass),
+        base_lin_vel=np.stack(rec["lin"]), base_ang_vel=np.stack(rec["ang"]), base_height=np.stack(rec["z"]),
+        motor_torque=np.stack(rec["tau"]), joint_vel=np.stack(rec["qd"]), alive=np.stack(rec["alive"]), fell=fell,
+    )
+    if recorder is not None and recorder.q:
+        run.substeps = {
+            "q": np.stack(recorder.q), "qd": np.stack(recorder.qd), "tau": np.stack(recorder.tau),
+            "tau_spring": np.stack(recorder.spring), "dt_substep": np.array(env.sim_dt),
+        }
+    return run
+
+
+def _masked_mean(x: np.ndarray, mask: np.ndarray) -> float:
+    return float(x[mask].mean()) if mask.any() else float("nan")
+
+
+def tracking_summary(run: PolicyRun, torque_limit: float) -> dict[str, float]:
+    """Tracking statistics over robots that did not fall (falls are counted separately)."""
+    ok = run.alive & ~run.fell[None, :]
+    per_robot_vx = np.where(ok.any(0), (run.base_lin_vel[:, :, 0] * ok).sum(0) / np.maximum(ok.sum(0), 1), np.nan)
+    per_robot_yaw = np.where(ok.any(0), (run.base_ang_vel[:, :, 2] * ok).sum(0) / np.maximum(ok.sum(0), 1), np.nan)
+    keep = ~np.isnan(per_robot_vx)
+    cmd = run.command
+    tau = np.abs(run.motor_torque[ok]) if ok.any() else np.zeros((1, 1))
+    return {
+        "vx_cmd": float(cmd[0]), "vy_cmd": float(cmd[1]), "yaw_cmd": float(cmd[2]),
+        "added_mass": run.added_mass,
+        "vx_mean": float(np.mean(per_robot_vx[keep])) if keep.any() else float("nan"),
+        "vx_abs_error": float(np.mean(np.abs(per_robot_vx[keep] - cmd[0]))) if keep.any() else float("nan"),
+        "vx_rms_error_samples": float(np.sqrt(np.mean((run.base_lin_vel[:, :, 0][ok] - cmd[0]) ** 2)))
+        if ok.any() else float("nan"),
+        "vy_mean": _masked_mean(run.base_lin_vel[:, :, 1], ok),
+        "yaw_mean": float(np.mean(per_robot_yaw[keep])) if keep.any() else float("nan"),
+        "yaw_abs_error": float(np.mean(np.abs(per_robot_yaw[keep] - cmd[2]))) if keep.any() else float("nan"),
+        "fall_rate": float(run.fell.mean()),
+        "base_height_mean": _masked_mean(run.base_height, ok),
+        "torque_abs_p99": float(np.quantile(tau, 0.99)),
+        "torque_saturation_fraction": float(np.mean(tau >= torque_limit - 1e-6)),
+        "robots": run.num_robots,
+        "duration_s": run.alive.shape[0] * run.dt,
+    }

@@ -1,0 +1,92 @@
+"""Figures of policy behaviour (the paper's Fig. 2–5) and training curves."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from legged_design.analysis.evaluation import PolicyRun  # noqa: E402
+
+JOINT_LABELS = ("L hip roll", "L hip pitch", "L knee", "R hip roll", "R hip pitch", "R knee")
+
+
+def _band(ax, t: np.ndarray, x: np.ndarray, mask: np.ndarray, label: str, color: str) -> None:
+    valid = np.where(mask, x, np.nan)
+    with np.errstate(invalid="ignore"):
+        mean, std = np.nanmean(valid, axis=1), np.nanstd(valid, axis=1)
+    ax.plot(t, mean, color=color, label=label)
+    ax.fill_between(t, mean - std, mean + std, color=color, alpha=0.25, linewidth=0)
+
+
+def plot_velocities(run: PolicyRun, path: Path, title: str) -> Path:
+    """Base velocities x, y and yaw rate against the command (mean ± std over robots), like Fig. 2 / 4."""
+    t = np.arange(run.alive.shape[0]) * run.dt
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.4), sharex=True)
+    series = [(run.base_lin_vel[:, :, 0], "v_x [m/s]"), (run.base_lin_vel[:, :, 1], "v_y [m/s]"),
+              (run.base_ang_vel[:, :, 2], "yaw rate [rad/s]")]
+    for ax, (x, name), cmd in zip(axes, series, run.command, strict=True):
+        _band(ax, t, x, run.alive, "measured", "tab:blue")
+        ax.axhline(cmd, color="k", linestyle="--", label="command")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="lower right")
+    fig.suptitle(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_torques(run: PolicyRun, path: Path, title: str, torque_limit: float) -> Path:
+    """Motor torque per joint over time (mean ± std over robots), like Fig. 3 / 5."""
+    t = np.arange(run.alive.shape[0]) * run.dt
+    fig, axes = plt.subplots(2, 3, figsize=(13, 5.5), sharex=True, sharey=True)
+    for j, ax in enumerate(axes.T.flatten()):
+        _band(ax, t, run.motor_torque[:, :, j], run.alive, "motor torque", "tab:red")
+        for s in (-1, 1):
+            ax.axhline(s * torque_limit, color="k", linewidth=0.8, linestyle=":")
+        ax.set_title(JOINT_LABELS[j], fontsize=9)
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("τ [N·m]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_training_curves(curves: dict[str, list[dict]], key: str, path: Path, ylabel: str,
+                         x_key: str = "iteration") -> Path:
+    """Mean ± std over seeds of ``key`` per iteration, one band per group (e.g. PBRS vs baseline)."""
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for (label, runs), color in zip(curves.items(), ("tab:blue", "tab:orange", "tab:green", "tab:red"),
+                                    strict=False):
+        series = [np.array([r.get(key, np.nan) for r in run], dtype=float) for run in runs if run]
+        if not series:
+            continue
+        length = min(len(s) for s in series)
+        stack = np.stack([s[:length] for s in series])
+        x = np.array([r[x_key] for r in runs[0][:length]], dtype=float)
+        mean, std = np.nanmean(stack, 0), np.nanstd(stack, 0)
+        ax.plot(x, mean, color=color, label=f"{label} (n={len(series)})")
+        ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.25, linewidth=0)
+    ax.set_xlabel(x_key.replace("_", " "))
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
