@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -323,6 +323,7 @@ def synthetic_rollout(
     spike_fraction: float = 0.0,
     fall_fraction: float = 0.0,
     added_mass: float = 0.0,
+    amplitude: np.ndarray | Sequence[float] | None = None,
     seed: int = 0,
 ) -> Rollout:
     r"""A gait-like roll-out whose torque a known spring cancels, for tests and benchmarks.
@@ -336,7 +337,8 @@ def synthetic_rollout(
     residual ``r_k`` (smooth random harmonics of std ``residual`` plus, for ``spike_fraction`` of the samples,
     spikes of 3 N m). With ``residual = spike_fraction = 0`` the spring at ``theta_star`` cancels the motor
     torque exactly at every sample. ``fall_fraction`` of the robots fall at a random time (later samples
-    invalid, filled with NaN to exercise the masking).
+    invalid, filled with NaN to exercise the masking). ``amplitude`` (6,) replaces the default first-harmonic
+    amplitudes (HAA 0.08, HFE 0.35, KFE 0.45 rad); a small swing makes K and K q0 of a joint hard to tell apart.
     """
     rng = np.random.default_rng(seed)
     T = int(round(duration_s * rate_hz))
@@ -346,7 +348,7 @@ def synthetic_rollout(
         theta_star = np.array([0.3, 1.2, 0.8, 0.05, 0.45, -0.9])
     K, q0 = theta_to_joint(np.asarray(theta_star, dtype=np.float64))
     pose = np.array([0.0, 0.4, -0.8, 0.0, 0.4, -0.8])
-    amp1 = np.array([0.08, 0.35, 0.45, 0.08, 0.35, 0.45])
+    amp1 = np.array([0.08, 0.35, 0.45, 0.08, 0.35, 0.45]) if amplitude is None else np.asarray(amplitude, float)
     amp2 = 0.3 * amp1
     f = rng.uniform(1.5, 2.5, size=(n_robots, 1, 1))
     phase = rng.uniform(0.0, 2 * np.pi, size=(n_robots, 1, 1))

@@ -40,7 +40,7 @@ def stage_main(func: Callable[[DictConfig], Any]) -> Callable[[], Any]:
 
 def seed_everything(seed: int) -> None:
     random.seed(seed)
-    np.random.seed(seed)
+    np.random.seed(seed)  # noqa: NPY002 - seeds the legacy global RNG that third-party code may use
     torch.manual_seed(seed)
 
 
