@@ -43,7 +43,9 @@ class PolicyRun:
 
     dt: float
     command: np.ndarray
-    added_mass: float
+    """(N, 3) command of each robot."""
+    added_mass: np.ndarray
+    """(N,) added base mass of each robot [kg]."""
     base_lin_vel: np.ndarray
     base_ang_vel: np.ndarray
     base_height: np.ndarray
@@ -59,6 +61,17 @@ class PolicyRun:
     @property
     def num_robots(self) -> int:
         return self.alive.shape[1]
+
+    def subset(self, robots: np.ndarray) -> PolicyRun:
+        """The records of some robots (e.g. one command group of a sweep)."""
+        idx = np.asarray(robots)
+        return PolicyRun(
+            dt=self.dt, command=self.command[idx], added_mass=self.added_mass[idx],
+            base_lin_vel=self.base_lin_vel[:, idx], base_ang_vel=self.base_ang_vel[:, idx],
+            base_height=self.base_height[:, idx], motor_torque=self.motor_torque[:, idx],
+            joint_vel=self.joint_vel[:, idx], alive=self.alive[:, idx], fell=self.fell[idx],
+            substeps={k: (v[:, idx] if np.ndim(v) >= 2 else v) for k, v in self.substeps.items()},
+        )
 
 
 class _SubstepRecorder:
@@ -77,11 +90,13 @@ class _SubstepRecorder:
             self.spring.append(spring)
 
 
-def run_policy(env: LeggedEnv, policy: Any, command: list[float], added_mass: float, duration_s: float,
+def run_policy(env: LeggedEnv, policy: Any, command: Any, added_mass: Any, duration_s: float,
                settle_s: float, record_substeps: bool = False) -> PolicyRun:
-    """Reset all robots with ``command`` and ``added_mass``, let them settle, then record ``duration_s``."""
-    env.set_fixed_command(list(command))
-    env.set_fixed_added_mass(float(added_mass))
+    """Reset all robots with ``command`` ((3,) or (N, 3)) and ``added_mass`` (a number or (N,)), let them
+    settle for ``settle_s``, then record ``duration_s``. Per-robot commands and masses let one batched run
+    cover a whole sweep (e.g. velocities × masses)."""
+    env.set_fixed_command(command)
+    env.set_fixed_added_mass(added_mass)
     obs = env.reset_all()
     recorder = _SubstepRecorder() if record_substeps else None
     env.substep_hook = recorder
@@ -106,7 +121,7 @@ def run_policy(env: LeggedEnv, policy: Any, command: list[float], added_mass: fl
             rec["alive"].append(alive)
     env.substep_hook = None
     run = PolicyRun(
-        dt=env.dt, command=np.asarray(command, dtype=float), added_mass=float(added_mass),
+        dt=env.dt, command=env.commands_gen.fixed.numpy().copy(), added_mass=env.fixed_added_mass.numpy().copy(),
         base_lin_vel=np.stack(rec["lin"]), base_ang_vel=np.stack(rec["ang"]), base_height=np.stack(rec["z"]),
         motor_torque=np.stack(rec["tau"]), joint_vel=np.stack(rec["qd"]), alive=np.stack(rec["alive"]), fell=fell,
     )
@@ -128,11 +143,11 @@ def tracking_summary(run: PolicyRun, torque_limit: float) -> dict[str, float]:
     per_robot_vx = np.where(ok.any(0), (run.base_lin_vel[:, :, 0] * ok).sum(0) / np.maximum(ok.sum(0), 1), np.nan)
     per_robot_yaw = np.where(ok.any(0), (run.base_ang_vel[:, :, 2] * ok).sum(0) / np.maximum(ok.sum(0), 1), np.nan)
     keep = ~np.isnan(per_robot_vx)
-    cmd = run.command
+    cmd = run.command[0]
     tau = np.abs(run.motor_torque[ok]) if ok.any() else np.zeros((1, 1))
     return {
         "vx_cmd": float(cmd[0]), "vy_cmd": float(cmd[1]), "yaw_cmd": float(cmd[2]),
-        "added_mass": run.added_mass,
+        "added_mass": float(run.added_mass[0]),
         "vx_mean": float(np.mean(per_robot_vx[keep])) if keep.any() else float("nan"),
         "vx_abs_error": float(np.mean(np.abs(per_robot_vx[keep] - cmd[0]))) if keep.any() else float("nan"),
         "vx_rms_error_samples": float(np.sqrt(np.mean((run.base_lin_vel[:, :, 0][ok] - cmd[0]) ** 2)))

@@ -29,7 +29,7 @@ def plot_velocities(run: PolicyRun, path: Path, title: str) -> Path:
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.4), sharex=True)
     series = [(run.base_lin_vel[:, :, 0], "v_x [m/s]"), (run.base_lin_vel[:, :, 1], "v_y [m/s]"),
               (run.base_ang_vel[:, :, 2], "yaw rate [rad/s]")]
-    for ax, (x, name), cmd in zip(axes, series, run.command, strict=True):
+    for ax, (x, name), cmd in zip(axes, series, run.command[0], strict=True):
         _band(ax, t, x, run.alive, "measured", "tab:blue")
         ax.axhline(cmd, color="k", linestyle="--", label="command")
         ax.set_xlabel("time [s]")

@@ -34,16 +34,21 @@ class CommandGenerator:
         return lo + (hi - lo) * torch.rand(n, generator=self.gen)
 
     def set_fixed(self, command: list[float] | torch.Tensor | None) -> None:
-        """Command every environment with one fixed (vx, vy, yaw rate), or None to go back to sampling."""
-        self.fixed = None if command is None else torch.as_tensor(command, dtype=torch.float32).reshape(3)
-        if self.fixed is not None:
-            self.commands[:] = self.fixed
+        """Fix the commands: one (vx, vy, yaw rate) for all, or one row per environment (N, 3); None samples."""
+        if command is None:
+            self.fixed = None
+            return
+        fixed = torch.as_tensor(command, dtype=torch.float32)
+        self.fixed = fixed.reshape(1, 3).expand(self.num_envs, 3).clone() if fixed.numel() == 3 else fixed
+        if self.fixed.shape != (self.num_envs, 3):
+            raise ValueError(f"fixed commands must be (3,) or ({self.num_envs}, 3), got {tuple(fixed.shape)}")
+        self.commands[:] = self.fixed
 
     def resample(self, ids: torch.Tensor) -> None:
         if len(ids) == 0:
             return
         if self.fixed is not None:
-            self.commands[ids] = self.fixed
+            self.commands[ids] = self.fixed[ids]
             return
         n, r = len(ids), self.cfg.ranges
         cmd = torch.stack(

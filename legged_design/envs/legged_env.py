@@ -110,7 +110,7 @@ class LeggedEnv(VecEnv):
             raise ValueError(f"env.domain_rand.added_mass_range=[{lo}, {hi}] must satisfy 0 <= low <= high")
         self.added_mass_hi = float(dr.added_mass_start if dr.added_mass_curriculum else hi)
         self.added_mass_lo = float(lo)
-        self.fixed_added_mass: float | None = None
+        self.fixed_added_mass: torch.Tensor | None = None
 
         # ---------------------------------------------------------------- buffers
         n = self.num_envs
@@ -355,7 +355,7 @@ class LeggedEnv(VecEnv):
             self.friction[ids] = mu
             self._geom_friction[np_ids, :, 0] = mu.double().numpy()[:, None]
         if self.fixed_added_mass is not None:
-            mass = torch.full((n,), self.fixed_added_mass)
+            mass = self.fixed_added_mass[ids]
         else:
             mass = self.added_mass_lo + (self.added_mass_hi - self.added_mass_lo) * torch.rand(n, generator=self.gen)
         if (mass != self.added_mass[ids]).any():
@@ -442,15 +442,19 @@ class LeggedEnv(VecEnv):
         k, q0 = spring_from_config(spring_cfg, self.robot)
         self.set_spring(k, q0)
 
-    def set_fixed_command(self, command: list[float] | None) -> None:
-        """Give every environment the same fixed (vx, vy, yaw rate) command (evaluation), or None to sample."""
+    def set_fixed_command(self, command: Any) -> None:
+        """Fixed (vx, vy, yaw rate) commands for evaluation: (3,) for all or (N, 3); None to sample again."""
         self.commands_gen.set_fixed(command)
 
-    def set_fixed_added_mass(self, mass: float | None) -> None:
-        """Use one added base mass for every future reset (evaluation), or None to sample from the range."""
-        if mass is not None and mass < 0:
-            raise ValueError(f"added mass {mass} kg must be non-negative")
-        self.fixed_added_mass = mass
+    def set_fixed_added_mass(self, mass: Any) -> None:
+        """Added base mass for every future reset: a number or one per environment (N,); None samples."""
+        if mass is None:
+            self.fixed_added_mass = None
+            return
+        m = torch.as_tensor(mass, dtype=torch.float32).reshape(-1).expand(self.num_envs).clone()
+        if (m < 0).any():
+            raise ValueError(f"added mass {float(m.min())} kg must be non-negative")
+        self.fixed_added_mass = m
 
     @torch.inference_mode()
     def reset_all(self) -> TensorDict:

@@ -58,7 +58,7 @@ def rollout_arrays(run: PolicyRun, joint_names: tuple[str, ...], substep: bool, 
     swap = lambda x: np.swapaxes(x, 0, 1)  # noqa: E731 - (T, N, …) -> (N, T, …)
     return {
         "q": swap(q), "qd": swap(qd), "tau": swap(tau), "dt": dt,
-        "joint_names": np.asarray(joint_names), "added_mass": run.added_mass,
+        "joint_names": np.asarray(joint_names), "added_mass": float(run.added_mass[0]),
         "valid": swap(valid), "fell": run.fell,
         "base_lin_vel": swap(per_sample(run.base_lin_vel)), "base_ang_vel": swap(per_sample(run.base_ang_vel)),
         "torque_limit_recorded": torque_limit, "motor_torque_limit": motor_limit,
