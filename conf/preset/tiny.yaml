@@ -18,3 +18,17 @@ rollout:
   settle_s: 0.1
 design:
   bo: {budget: 6, num_initial: 4, warmup_steps: 16, num_samples: 16, thinning: 8, num_restarts: 2, raw_samples: 32}
+retrain:
+  max_iterations: 1
+velocity:
+  num_envs: 2
+  duration_s: 0.3
+  settle_s: 0.1
+  v_max: 0.4
+  v_step: 0.2
+cot:
+  num_envs: 2
+  duration_s: 0.3
+  settle_s: 0.1
+  velocities: [0.3, 0.6]
+  masses: [0.0, 3.0]

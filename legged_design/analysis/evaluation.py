@@ -91,23 +91,30 @@ class _SubstepRecorder:
 
 
 def run_policy(env: LeggedEnv, policy: Any, command: Any, added_mass: Any, duration_s: float,
-               settle_s: float, record_substeps: bool = False) -> PolicyRun:
+               settle_s: float, record_substeps: bool = False, meter: Any = None) -> PolicyRun:
     """Reset all robots with ``command`` ((3,) or (N, 3)) and ``added_mass`` (a number or (N,)), let them
     settle for ``settle_s``, then record ``duration_s``. Per-robot commands and masses let one batched run
-    cover a whole sweep (e.g. velocities × masses)."""
+    cover a whole sweep (e.g. velocities × masses). ``meter`` is an extra substep hook with an ``active``
+    flag (switched on after settling) and a ``finish(q_end)`` method, e.g. an energy meter."""
     env.set_fixed_command(command)
     env.set_fixed_added_mass(added_mass)
     obs = env.reset_all()
     recorder = _SubstepRecorder() if record_substeps else None
-    env.substep_hook = recorder
+    hooks = [h for h in (recorder, meter) if h is not None]
+
+    def hook(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, spring: np.ndarray) -> None:
+        for h in hooks:
+            h(q, qd, tau, spring)
+
+    env.substep_hook = hook if hooks else None
     settle, steps = round(settle_s / env.dt), max(1, round(duration_s / env.dt))
     n = env.num_envs
     fell = np.zeros(n, dtype=bool)
     rec: dict[str, list[np.ndarray]] = {k: [] for k in ("lin", "ang", "z", "tau", "qd", "alive")}
     with torch.inference_mode():
         for t in range(settle + steps):
-            if recorder is not None:
-                recorder.active = t >= settle
+            for h in hooks:
+                h.active = t >= settle
             obs, _, _, _ = env.step(policy(obs))
             if t < settle:
                 continue
@@ -120,6 +127,8 @@ def run_policy(env: LeggedEnv, policy: Any, command: Any, added_mass: Any, durat
             rec["qd"].append(env.joint_vel.numpy().copy())
             rec["alive"].append(alive)
     env.substep_hook = None
+    if meter is not None:
+        meter.finish(env.sim.qpos[:, env.qpos_adr.numpy()].copy())
     run = PolicyRun(
         dt=env.dt, command=env.commands_gen.fixed.numpy().copy(), added_mass=env.fixed_added_mass.numpy().copy(),
         base_lin_vel=np.stack(rec["lin"]), base_ang_vel=np.stack(rec["ang"]), base_height=np.stack(rec["z"]),

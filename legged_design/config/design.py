@@ -93,7 +93,8 @@ class BOConfig:
     progress: bool = True  # tqdm progress bar with the best J so far
     tensorboard: bool = True  # write BO/* scalars to <out_dir>/tensorboard
     resume: bool = True  # continue from <out_dir>/history.jsonl; False refuses a non-empty history
-    torch_threads: int = 0  # torch.set_num_threads for the loop (0 leaves the current setting)
+    torch_threads: int = 1  # torch threads inside the loop (restored after); GP algebra at n <= 400 is fastest
+    #                        on one thread, 2 threads on 2 busy cores were 10-30x slower; 0 leaves it as is
 
 
 @dataclass

@@ -246,6 +246,45 @@ class RolloutConfig:
 
 
 @dataclass
+class RetrainConfig:
+    design_mass: float = 3.0
+    """Take the spring of ``design/<mass>/theta.json`` and train with added mass up to this value [kg]."""
+    theta_file: str = ""
+    """An explicit design file instead of ``design/<mass>/theta.json``."""
+    variants: list[str] = field(default_factory=lambda: ["pea", "baseline"])
+    """``pea`` (control type S with the design's spring) and ``baseline`` (same recipe, no spring)."""
+    seeds: list[int] = field(default_factory=lambda: [0])
+    max_iterations: int = 300
+    max_lin_vel_x: float = 4.0
+    """Ceiling of the forward-velocity curriculum [m/s]."""
+    fine_tune: bool = False
+    """Start from the trained baseline policy (``train/``) instead of from scratch."""
+
+
+@dataclass
+class VelocityConfig:
+    num_envs: int = 50
+    """Robots per command."""
+    duration_s: float = 10.0
+    settle_s: float = 2.0
+    v_min: float = 0.0
+    v_max: float = 4.0
+    v_step: float = 0.1
+    max_fall_rate: float = 0.05
+    """A command counts only where at most this fraction of robots falls."""
+    masses: list[float] = field(default_factory=lambda: [0.0, 3.0])
+
+
+@dataclass
+class CotConfig:
+    num_envs: int = 50
+    duration_s: float = 10.0
+    settle_s: float = 2.0
+    velocities: list[float] = field(default_factory=lambda: [0.25, 0.5, 0.75, 1.0])
+    masses: list[float] = field(default_factory=lambda: [0.0, 1.0, 2.0, 3.0])
+
+
+@dataclass
 class Config:
     """Root configuration shared by all stages."""
 
@@ -262,5 +301,8 @@ class Config:
     play: PlayConfig = field(default_factory=PlayConfig)
     rollout: RolloutConfig = field(default_factory=RolloutConfig)
     design: DesignConfig = field(default_factory=DesignConfig)
+    retrain: RetrainConfig = field(default_factory=RetrainConfig)
+    velocity: VelocityConfig = field(default_factory=VelocityConfig)
+    cot: CotConfig = field(default_factory=CotConfig)
     preset: str = MISSING
     """Name of the preset that sized this run (``conf/preset/``)."""

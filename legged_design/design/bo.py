@@ -384,6 +384,7 @@ def run_bo(
         if rec.get("index") != i:
             raise BOError(f"{hist_path}: record {i} has index {rec.get('index')}; the history is not contiguous")
     _check_config(out, cfg, bounds, param_names, has_history=bool(history))
+    threads_before = torch.get_num_threads()
     if cfg.torch_threads > 0:
         torch.set_num_threads(int(cfg.torch_threads))
 
@@ -466,6 +467,7 @@ def run_bo(
         bar.close()
         if writer is not None:
             writer.close()
+        torch.set_num_threads(threads_before)
     return _result(out, history, cfg.model)
 
 

@@ -13,7 +13,7 @@ from typing import Any
 import hydra
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from legged_design.config import CONF_DIR
 
@@ -70,7 +70,7 @@ def _to_builtin(obj: Any) -> Any:
         return obj.tolist()
     if isinstance(obj, Path):
         return str(obj)
-    if isinstance(obj, DictConfig):
+    if isinstance(obj, DictConfig | ListConfig):
         return OmegaConf.to_container(obj, resolve=True)
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 

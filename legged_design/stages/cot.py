@@ -1,0 +1,158 @@
+"""Stage ``cot``: cost of transport over forward velocities and added masses, PEA against baseline.
+
+For every retrained policy (``retrain.variants`` × ``retrain.seeds``), all (velocity, mass) pairs of ``cot`` run
+in one batch of ``num_envs`` robots each. Motor work is integrated exactly at the physics rate
+(:mod:`legged_design.analysis.energy`): COT = W/(m g Δx) (Eq. 11), positive COT = W⁺/(m g Δx) (Eq. 12) and the
+electrical COT with Joule losses, m = robot + added mass, Δx = the distance walked forward (body-frame v_x
+integrated over the window). Robots that fell are excluded. Results are means with 95 % CIs over robots (per
+seed) and over seeds; the turning points are the lowest masses from which the PEA policy's COT stays below the
+baseline's (the paper: 1 kg for COT, 2 kg for positive COT).
+
+Writes ``<run_dir>/eval/cot.json`` and ``cot.png`` (Fig. 7–8 style).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from legged_design.analysis.energy import EnergyMeter, cost_of_transport, mean_ci95
+from legged_design.analysis.evaluation import eval_config, run_policy
+from legged_design.envs.legged_env import LeggedEnv
+from legged_design.rl import load_policy, resolve_checkpoint
+from legged_design.stages.common import run_dir, set_torch_threads, stage_main, write_json
+from legged_design.stages.retrain import retrain_run_name
+
+PAPER_TURNING_POINTS = {"cot_kg": 1.0, "positive_cot_kg": 2.0}
+METRICS = ("cot", "positive_cot", "electrical_cot")
+
+
+def cot_sweep(train_dir: Path, cc: Any, torch_threads: int = 0) -> dict[str, Any]:
+    """COT of the policy trained in ``train_dir`` at every (velocity, mass) pair."""
+    cfg = OmegaConf.load(train_dir / "config.yaml")
+    checkpoint = resolve_checkpoint("", train_dir, "retrain")
+    set_torch_threads(torch_threads)
+    pairs = [(float(v), float(m)) for m in cc.masses for v in cc.velocities]
+    n = int(cc.num_envs)
+    env = LeggedEnv(eval_config(cfg, n * len(pairs), cc.duration_s + cc.settle_s))
+    _, policy = load_policy(env, cfg.train, checkpoint)
+    cmd = np.zeros((n * len(pairs), 3))
+    cmd[:, 0] = np.repeat([v for v, _ in pairs], n)
+    masses = np.repeat([m for _, m in pairs], n)
+    meter = EnergyMeter(env.num_envs, env.sim_dt, env.robot.actuator)
+    run = run_policy(env, policy, cmd, masses, float(cc.duration_s), float(cc.settle_s), meter=meter)
+    robot_mass = mujoco.mj_getTotalmass(env.robot.load_model())
+    total_mass = robot_mass + masses
+    distance = run.base_lin_vel[:, :, 0].sum(axis=0) * run.dt
+    values = {
+        "cot": cost_of_transport(meter.work, total_mass, distance),
+        "positive_cot": cost_of_transport(meter.positive_work, total_mass, distance),
+        "electrical_cot": cost_of_transport(meter.positive_work + meter.joule, total_mass, distance),
+    }
+    rows = []
+    for i, (v, m) in enumerate(pairs):
+        sel = slice(i * n, (i + 1) * n)
+        ok = ~run.fell[sel]
+        row: dict[str, Any] = {"velocity": v, "added_mass": m, "fall_rate": float(run.fell[sel].mean()),
+                               "vx_mean": float(np.mean(distance[sel][ok]) / cc.duration_s) if ok.any() else None}
+        for key, x in values.items():
+            mean, ci, count = mean_ci95(x[sel][ok])
+            row[key] = {"mean": mean, "ci95": ci, "robots": count}
+        rows.append(row)
+    return {"checkpoint": str(checkpoint), "rows": rows}
+
+
+def turning_point(masses: list[float], pea: list[float], baseline: list[float]) -> float | None:
+    """Lowest mass from which PEA stays below the baseline at every heavier mass (None if never)."""
+    below = [np.isfinite(p) and np.isfinite(b) and p < b for p, b in zip(pea, baseline, strict=True)]
+    for i, m in enumerate(masses):
+        if all(below[i:]):
+            return float(m)
+    return None
+
+
+def evaluate_cot(cfg: DictConfig) -> dict[str, Any]:
+    root = run_dir(cfg)
+    cc = cfg.cot
+    runs = {}
+    for variant in cfg.retrain.variants:
+        for seed in cfg.retrain.seeds:
+            d = root / retrain_run_name(variant, int(seed))
+            print(f"[cot] {d}")
+            runs[f"{variant}_s{seed}"] = cot_sweep(d, cc, int(cfg.train.torch_threads))
+    # aggregate over seeds: mean of per-seed means, CI over seeds (falls back to robots with one seed)
+    summary: dict[str, Any] = {}
+    for variant in cfg.retrain.variants:
+        for metric in METRICS:
+            grid = {}
+            for v in cc.velocities:
+                per_mass = []
+                for m in cc.masses:
+                    seeds = [r for name, r in runs.items() if name.startswith(variant + "_")]
+                    cells = [next(row for row in r["rows"] if row["velocity"] == float(v)
+                                  and row["added_mass"] == float(m)) for r in seeds]
+                    means = np.array([c[metric]["mean"] for c in cells])
+                    mean, ci, count = mean_ci95(means)
+                    if count == 1:
+                        ci = cells[0][metric]["ci95"]
+                    per_mass.append({"mass": float(m), "mean": mean, "ci95": ci})
+                grid[str(float(v))] = per_mass
+            summary.setdefault(variant, {})[metric] = grid
+    turning = {}
+    if "pea" in summary and "baseline" in summary:
+        for metric in METRICS:
+            turning[metric] = {
+                v: turning_point([c["mass"] for c in summary["pea"][metric][v]],
+                                 [c["mean"] for c in summary["pea"][metric][v]],
+                                 [c["mean"] for c in summary["baseline"][metric][v]])
+                for v in summary["pea"][metric]
+            }
+    result = {"protocol": {k: cc[k] for k in cc}, "summary": summary, "turning_points": turning, "runs": runs,
+              "paper_turning_points": PAPER_TURNING_POINTS}
+    result["figure"] = str(plot_cot(summary, root / "eval" / "cot.png"))
+    write_json(root / "eval" / "cot.json", result)
+    print(f"[cot] turning points (mass from which PEA stays below baseline): {turning}")
+    return result
+
+
+def plot_cot(summary: dict[str, Any], path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metrics = [m for m in METRICS if any(m in s for s in summary.values())]
+    fig, axes = plt.subplots(1, len(metrics), figsize=(5.2 * len(metrics), 4), squeeze=False)
+    styles = {"pea": "-", "baseline": "--"}
+    for ax, metric in zip(axes[0], metrics, strict=True):
+        for variant, data in summary.items():
+            for k, (v, cells) in enumerate(data[metric].items()):
+                m = [c["mass"] for c in cells]
+                y = np.array([c["mean"] for c in cells], dtype=float)
+                e = np.array([c["ci95"] for c in cells], dtype=float)
+                color = plt.cm.viridis(0.15 + 0.7 * k / max(1, len(data[metric]) - 1))
+                ax.errorbar(m, y, yerr=np.nan_to_num(e), linestyle=styles.get(variant, "-"), marker="o",
+                            color=color, capsize=2, label=f"{variant} {float(v):.2f} m/s")
+        ax.set_xlabel("added base mass [kg]")
+        ax.set_ylabel(metric.replace("_", " ").replace("cot", "COT"))
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+@stage_main
+def main(cfg: DictConfig) -> None:
+    """Cost of transport over velocities and masses: ``python -m legged_design.cot``."""
+    evaluate_cot(cfg)
+
+
+if __name__ == "__main__":
+    main()

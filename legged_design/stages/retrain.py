@@ -1,0 +1,95 @@
+"""Stage ``retrain``: train with the optimal springs (control type S) and, as the fair baseline, the same recipe
+without springs.
+
+For each seed of ``retrain.seeds`` and each variant of ``retrain.variants``:
+
+- ``pea``: control type S — the motor runs the training stage's law (T as in the paper, or P) and the design's
+  spring τ_spring = −K (q − q0) acts on the measured joint angle; the motor limit applies to the motor alone;
+- ``baseline``: the same law, no spring.
+
+Both use the same seeds and budget, added base mass randomised up to ``retrain.design_mass`` (with its curriculum),
+and the command curriculum pushing the forward range up to ``retrain.max_lin_vel_x``. Runs go to
+``<run_dir>/retrain/<variant>_s<seed>/`` (each resumable like ``train``).
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, open_dict
+
+from legged_design.design.rollout_file import rollout_filename
+from legged_design.envs.springs import spring_from_theta_file
+from legged_design.rl import last_checkpoint
+from legged_design.robots.description import load_robot
+from legged_design.stages.common import run_dir, stage_main
+from legged_design.stages.train import run_training
+
+
+def design_dir(run: Path, mass: float) -> Path:
+    """``<run_dir>/design/mass_<m>/``: where the optimize stage puts the design for one added mass."""
+    return run / "design" / Path(rollout_filename(mass)).stem
+
+
+def theta_path(cfg: DictConfig) -> Path:
+    if cfg.retrain.theta_file:
+        return Path(str(cfg.retrain.theta_file))
+    return design_dir(run_dir(cfg), float(cfg.retrain.design_mass)) / "theta.json"
+
+
+def retrain_run_name(variant: str, seed: int) -> str:
+    return f"retrain/{variant}_s{seed}"
+
+
+def variant_config(cfg: DictConfig, variant: str, seed: int) -> DictConfig:
+    """The training configuration of one retraining run."""
+    if variant not in ("pea", "baseline"):
+        raise ValueError(f"retrain.variants entry {variant!r} must be 'pea' or 'baseline'")
+    base_law = str(cfg.control.type)
+    if base_law == "S":
+        base_law = str(cfg.control.spring_base)
+    if base_law not in ("T", "P"):
+        raise ValueError(f"retraining needs a T or P base law, the configuration has control.type={base_law}")
+    c = copy.deepcopy(cfg)
+    r = cfg.retrain
+    with open_dict(c):
+        c.seed = int(seed)
+        c.control.type = "S" if variant == "pea" else base_law
+        c.control.spring_base = base_law
+        if variant == "pea":
+            path = theta_path(cfg)
+            spring_from_theta_file(path, load_robot(cfg.robot.name))  # fail early, naming the file
+            c.control.spring.theta_file = str(path)
+        c.env.commands.curriculum = True
+        c.env.commands.max_lin_vel_x = float(r.max_lin_vel_x)
+        c.env.domain_rand.added_mass_range = [0.0, float(r.design_mass)]
+        c.env.domain_rand.added_mass_curriculum = float(r.design_mass) > 0
+        c.train.max_iterations = int(r.max_iterations)
+        if r.fine_tune:
+            ckpt = last_checkpoint(run_dir(cfg) / "train")
+            if ckpt is None:
+                raise FileNotFoundError(f"retrain.fine_tune=true needs a trained policy in {run_dir(cfg) / 'train'}")
+            c.train.init_checkpoint = str(ckpt)
+    return c
+
+
+def run_retraining(cfg: DictConfig) -> dict[str, Any]:
+    summaries = {}
+    for seed in cfg.retrain.seeds:
+        for variant in cfg.retrain.variants:
+            name = retrain_run_name(variant, int(seed))
+            print(f"[retrain] {name}")
+            summaries[name] = run_training(variant_config(cfg, variant, int(seed)), stage=name)
+    return summaries
+
+
+@stage_main
+def main(cfg: DictConfig) -> None:
+    """Retrain with the designed springs and the no-spring baseline: ``python -m legged_design.retrain``."""
+    run_retraining(cfg)
+
+
+if __name__ == "__main__":
+    main()

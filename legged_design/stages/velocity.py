@@ -1,0 +1,131 @@
+"""Stage ``velocity``: the maximum forward velocity of each retrained policy, PEA against baseline.
+
+Protocol (it flatters neither side): every policy is evaluated with the same sweep of forward commands
+``v_min … v_max`` in steps of ``v_step`` (vy = yaw = 0), ``num_envs`` robots per command, ``settle_s`` of settling
+and then ``duration_s`` of measurement, at each mass of ``velocity.masses``, without noise, pushes or friction
+randomisation. All commands run in one batch (robots × commands environments). The **maximum forward velocity**
+is the highest mean measured v_x (over robots that did not fall, body frame) among commands where at most
+``max_fall_rate`` of the robots fell. The curriculum's converged forward range (the paper's measure) is reported
+beside it. Seeds give mean ± 95 % CI; the gain is PEA over baseline in %.
+
+Writes ``<run_dir>/eval/velocity.json`` and ``<run_dir>/eval/velocity.png``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from legged_design.analysis.energy import mean_ci95
+from legged_design.analysis.evaluation import eval_config, run_policy, tracking_summary
+from legged_design.envs.legged_env import LeggedEnv
+from legged_design.rl import load_policy, resolve_checkpoint
+from legged_design.stages.common import run_dir, set_torch_threads, stage_main, write_json
+from legged_design.stages.retrain import retrain_run_name
+
+PAPER = {"baseline_m_s": 2.5083, "pea_m_s": 2.9876, "gain_percent": 19.11}
+
+
+def velocity_sweep(train_dir: Path, vc: Any, torch_threads: int = 0) -> dict[str, Any]:
+    """Sweep forward commands for the policy trained in ``train_dir`` (its own saved configuration)."""
+    cfg = OmegaConf.load(train_dir / "config.yaml")
+    checkpoint = resolve_checkpoint("", train_dir, "retrain")
+    set_torch_threads(torch_threads)
+    commands = np.round(np.arange(vc.v_min, vc.v_max + 1e-9, vc.v_step), 6)
+    n = int(vc.num_envs)
+    result: dict[str, Any] = {"checkpoint": str(checkpoint), "masses": {}}
+    env = LeggedEnv(eval_config(cfg, n * len(commands), vc.duration_s + vc.settle_s))
+    _, policy = load_policy(env, cfg.train, checkpoint)
+    cmd = np.zeros((n * len(commands), 3))
+    cmd[:, 0] = np.repeat(commands, n)
+    for mass in vc.masses:
+        run = run_policy(env, policy, cmd, float(mass), float(vc.duration_s), float(vc.settle_s))
+        rows = []
+        for i, v in enumerate(commands):
+            s = tracking_summary(run.subset(np.arange(i * n, (i + 1) * n)), env.torque_limit)
+            rows.append({"vx_cmd": float(v), "vx_mean": s["vx_mean"], "fall_rate": s["fall_rate"],
+                         "vx_abs_error": s["vx_abs_error"]})
+        ok = [r for r in rows if r["fall_rate"] <= vc.max_fall_rate and np.isfinite(r["vx_mean"])]
+        result["masses"][str(float(mass))] = {
+            "curve": rows,
+            "max_velocity": max((r["vx_mean"] for r in ok), default=float("nan")),
+        }
+    curriculum = train_dir / "curriculum.json"
+    if curriculum.is_file():
+        result["curriculum_max_lin_vel_x"] = json.loads(curriculum.read_text())["lin_vel_x"][1]
+    return result
+
+
+def evaluate_velocity(cfg: DictConfig) -> dict[str, Any]:
+    root = run_dir(cfg)
+    vc = cfg.velocity
+    runs: dict[str, dict[str, Any]] = {}
+    for variant in cfg.retrain.variants:
+        for seed in cfg.retrain.seeds:
+            d = root / retrain_run_name(variant, int(seed))
+            print(f"[velocity] {d}")
+            runs[f"{variant}_s{seed}"] = velocity_sweep(d, vc, int(cfg.train.torch_threads))
+    table = []
+    for mass in vc.masses:
+        key = str(float(mass))
+        row: dict[str, Any] = {"added_mass": float(mass)}
+        for variant in cfg.retrain.variants:
+            values = [runs[f"{variant}_s{s}"]["masses"][key]["max_velocity"] for s in cfg.retrain.seeds]
+            mean, ci, count = mean_ci95(np.array(values))
+            row[variant] = {"max_velocity_mean": mean, "ci95": ci, "seeds": count, "per_seed": values}
+        if "pea" in row and "baseline" in row:
+            b, p = row["baseline"]["max_velocity_mean"], row["pea"]["max_velocity_mean"]
+            row["gain_percent"] = 100.0 * (p - b) / b if b and np.isfinite(b) and b > 0 else float("nan")
+        table.append(row)
+    curriculum = {k: v.get("curriculum_max_lin_vel_x") for k, v in runs.items()}
+    result = {"protocol": {k: vc[k] for k in vc}, "table": table, "runs": runs,
+              "curriculum_max_lin_vel_x": curriculum, "paper": PAPER}
+    result["figure"] = str(plot_velocity_curves(runs, root / "eval" / "velocity.png"))
+    write_json(root / "eval" / "velocity.json", result)
+    for row in table:
+        parts = [f"{v}: {row[v]['max_velocity_mean']:.3f} ± {row[v]['ci95']:.3f} m/s" for v in cfg.retrain.variants]
+        print(f"[velocity] +{row['added_mass']:g} kg: " + ", ".join(parts)
+              + (f", gain {row.get('gain_percent', float('nan')):+.1f} %" if "gain_percent" in row else ""))
+    return result
+
+
+def plot_velocity_curves(runs: dict[str, dict[str, Any]], path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    masses = sorted({m for r in runs.values() for m in r["masses"]}, key=float)
+    fig, axes = plt.subplots(1, len(masses), figsize=(5.5 * len(masses), 4.2), squeeze=False)
+    for ax, mass in zip(axes[0], masses, strict=True):
+        for name, r in runs.items():
+            curve = r["masses"][mass]["curve"]
+            x = [c["vx_cmd"] for c in curve]
+            y = [c["vx_mean"] if c["fall_rate"] <= 0.05 else np.nan for c in curve]
+            ax.plot(x, y, marker=".", label=name, color="tab:green" if name.startswith("pea") else "tab:gray")
+        lim = max(c["vx_cmd"] for r in runs.values() for c in r["masses"][mass]["curve"])
+        ax.plot([0, lim], [0, lim], "k:", linewidth=0.8, label="measured = command")
+        ax.set_title(f"+{float(mass):g} kg (points with ≤ 5 % falls)")
+        ax.set_xlabel("commanded v_x [m/s]")
+        ax.set_ylabel("measured v_x [m/s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+@stage_main
+def main(cfg: DictConfig) -> None:
+    """Maximum forward velocity, PEA vs baseline: ``python -m legged_design.velocity``."""
+    evaluate_velocity(cfg)
+
+
+if __name__ == "__main__":
+    main()
