@@ -1,0 +1,47 @@
+"""PEA design optimisation on recorded roll-outs: parameters, cost, BO loop, baselines, figures.
+
+Submodules: :mod:`.params` (theta <-> joints, bounds, conventions, Table I), :mod:`.rollout_file` (roll-out
+format), :mod:`.objective` (batched J), :mod:`.bo` (BO loop, persistence, Table I equivalent),
+:mod:`.baselines` (grid, random, dense reference) and :mod:`.plots`. Importing this package does not import
+BoTorch or JAX; :mod:`.bo` does so lazily.
+"""
+
+from legged_design.design.params import (
+    GROUP_NAMES,
+    JOINT_NAMES,
+    PAPER_TABLE_I,
+    PARAM_NAMES,
+    DesignBounds,
+    DesignParamError,
+    dict_to_theta,
+    paper_table_theta,
+    theta_to_dict,
+    theta_to_joint,
+)
+from legged_design.design.rollout_file import (
+    Rollout,
+    RolloutFormatError,
+    load_rollout,
+    rollout_filename,
+    rollout_path,
+    save_rollout,
+)
+
+__all__ = [
+    "GROUP_NAMES",
+    "JOINT_NAMES",
+    "PAPER_TABLE_I",
+    "PARAM_NAMES",
+    "DesignBounds",
+    "DesignParamError",
+    "Rollout",
+    "RolloutFormatError",
+    "dict_to_theta",
+    "load_rollout",
+    "paper_table_theta",
+    "rollout_filename",
+    "rollout_path",
+    "save_rollout",
+    "theta_to_dict",
+    "theta_to_joint",
+]

@@ -1,0 +1,87 @@
+"""Stage ``pipeline`` (``make pipeline``): every stage in order into one run directory.
+
+train → eval-walk → rollout → optimize → retrain → velocity → cot → report. A finished stage is recorded in
+``<run_dir>/pipeline.json`` (with its wall time) and skipped on the next run; an interrupted stage is re-entered
+and resumes from what it had saved (checkpoints, roll-out files, BO histories). ``pipeline.stages`` … (the
+``PIPELINE_STAGES`` environment variable, comma-separated) restricts the run to some stages.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable
+from typing import Any
+
+from omegaconf import DictConfig, open_dict
+
+from legged_design.stages.common import run_dir, stage_main, write_json
+from legged_design.stages.cot import evaluate_cot
+from legged_design.stages.optimize import run_optimize
+from legged_design.stages.play import evaluate_walking
+from legged_design.stages.report import build_report
+from legged_design.stages.retrain import run_retraining
+from legged_design.stages.rollout import record_rollouts
+from legged_design.stages.train import run_training
+from legged_design.stages.velocity import evaluate_velocity
+
+
+def _eval_walk(cfg: DictConfig) -> Any:
+    c = cfg.copy()
+    with open_dict(c):
+        c.play.export = True
+        c.play.stage = "train"
+    return evaluate_walking(c, stage="train")
+
+
+STAGES: list[tuple[str, Callable[[DictConfig], Any]]] = [
+    ("train", run_training),
+    ("eval-walk", _eval_walk),
+    ("rollout", record_rollouts),
+    ("optimize", run_optimize),
+    ("retrain", run_retraining),
+    ("velocity", evaluate_velocity),
+    ("cot", evaluate_cot),
+    ("report", build_report),
+]
+
+
+def run_pipeline(cfg: DictConfig, only: list[str] | None = None) -> dict[str, Any]:
+    root = run_dir(cfg)
+    state_path = root / "pipeline.json"
+    state = json.loads(state_path.read_text()) if state_path.is_file() else {"stages": {}}
+    names = [n for n, _ in STAGES]
+    unknown = sorted(set(only or []) - set(names))
+    if unknown:
+        raise ValueError(f"unknown pipeline stage(s) {unknown}; stages: {', '.join(names)}")
+    start = time.time()
+    for name, func in STAGES:
+        if only and name not in only:
+            continue
+        if state["stages"].get(name, {}).get("done") and name != "report":
+            print(f"[pipeline] {name}: done before ({state['stages'][name]['wall_time_s']:.0f} s), skipped")
+            continue
+        print(f"[pipeline] {name} ...")
+        t0 = time.time()
+        func(cfg)
+        state["stages"][name] = {"done": True, "wall_time_s": time.time() - t0,
+                                 "finished": time.strftime("%Y-%m-%d %H:%M:%S")}
+        write_json(state_path, state)
+        print(f"[pipeline] {name}: {state['stages'][name]['wall_time_s']:.0f} s")
+    state["total_wall_time_s"] = sum(s["wall_time_s"] for s in state["stages"].values())
+    state["this_call_wall_time_s"] = time.time() - start
+    state["preset"] = str(cfg.preset)
+    write_json(state_path, state)
+    return state
+
+
+@stage_main
+def main(cfg: DictConfig) -> None:
+    """All stages into one run directory: ``python -m legged_design.pipeline [overrides]``."""
+    only = [s for s in os.environ.get("PIPELINE_STAGES", "").split(",") if s]
+    run_pipeline(cfg, only or None)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,218 @@
+"""Stage ``report``: one page per pipeline run, ``<run_dir>/report/index.html`` and its Markdown twin ``report.md``.
+
+Assembles what the other stages wrote: configuration and wall times, training curves, velocity tracking and
+torque plots (Fig. 2–5), roll-out torque distributions, cost maps with BO and grid points (Fig. 6), the Table I
+equivalent, the optimiser comparison, the maximum-velocity table and curve, the COT figures (Fig. 7–8) and the
+closed-loop design check, with the paper's numbers beside ours. Missing parts are listed as not run. Figures are
+copied into ``report/figures/`` so that the directory is self-contained.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig
+
+from legged_design.stages.common import run_dir, stage_main
+
+PAPER_TABLE_NOTE = "Paper (Table I) reports k* = −K (negative) and q0* per joint group."
+
+
+class _Doc:
+    """Builds the HTML and the Markdown versions side by side."""
+
+    def __init__(self, root: Path, out: Path) -> None:
+        self.root, self.out = root.resolve(), out
+        self.html: list[str] = []
+        self.md: list[str] = []
+        (out / "figures").mkdir(parents=True, exist_ok=True)
+
+    def h(self, level: int, text: str) -> None:
+        self.html.append(f"<h{level}>{html.escape(text)}</h{level}>")
+        self.md.append(f"{'#' * level} {text}\n")
+
+    def p(self, text: str) -> None:
+        self.html.append(f"<p>{html.escape(text)}</p>")
+        self.md.append(text + "\n")
+
+    def missing(self, what: str, how: str) -> None:
+        self.p(f"Not run yet: {what} (`{how}`).")
+
+    def table(self, header: list[str], rows: list[list[Any]]) -> None:
+        def fmt(v: Any) -> str:
+            if isinstance(v, float):
+                return "nan" if v != v else f"{v:.4g}"
+            return "–" if v is None else str(v)
+
+        cells = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(fmt(c))}</td>" for c in r) + "</tr>" for r in rows)
+        self.html.append(f"<table><thead><tr>{cells}</tr></thead><tbody>{body}</tbody></table>")
+        self.md.append("| " + " | ".join(header) + " |\n|" + "---|" * len(header) + "\n"
+                       + "".join("| " + " | ".join(fmt(c) for c in r) + " |\n" for r in rows))
+
+    def figure(self, path: Path, caption: str) -> None:
+        if not path.is_file():
+            return
+        name = self._name(path)
+        shutil.copyfile(path, self.out / "figures" / name)
+        self.html.append(f'<figure><img src="figures/{name}" alt="{html.escape(caption)}">'
+                         f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+        self.md.append(f"![{caption}](figures/{name})\n")
+
+    def _name(self, path: Path) -> str:
+        path = path.resolve()
+        try:
+            return "_".join(path.relative_to(self.root).parts)
+        except ValueError:
+            return path.name
+
+    def link(self, path: Path, text: str) -> None:
+        if path.is_file():
+            name = self._name(path)
+            shutil.copyfile(path, self.out / "figures" / name)
+            self.html.append(f'<p><a href="figures/{name}">{html.escape(text)}</a></p>')
+            self.md.append(f"[{text}](figures/{name})\n")
+
+
+def _load(path: Path) -> Any:
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _training_curves(root: Path, out: Path) -> Path | None:
+    from legged_design.analysis.plots import plot_training_curves
+
+    runs = {}
+    for progress in sorted(root.glob("**/progress.jsonl")):
+        label = str(progress.parent.relative_to(root))
+        runs[label] = [[json.loads(line) for line in progress.read_text().splitlines() if line.strip()]]
+    if not runs:
+        return None
+    return plot_training_curves(runs, "mean_episode_reward", out / "training_curves.png", "mean episode reward",
+                                x_key="iteration")
+
+
+def build_report(cfg: DictConfig) -> Path:
+    root = run_dir(cfg)
+    out = root / "report"
+    doc = _Doc(root, out)
+    doc.h(1, f"legged_design run '{cfg.name}'")
+    pipeline = _load(root / "pipeline.json")
+    doc.p(f"Preset {cfg.preset}; control type {cfg.control.type}; {cfg.env.num_envs} environments; "
+          f"{cfg.train.max_iterations} training iterations; policy at {1 / (cfg.env.sim_dt * cfg.env.decimation):.0f} Hz.")
+    if pipeline:
+        doc.table(["stage", "wall time [s]", "finished"],
+                  [[k, v["wall_time_s"], v.get("finished")] for k, v in pipeline["stages"].items()])
+
+    # ------------------------------------------------------------------ training
+    doc.h(2, "1. Training")
+    summary = _load(root / "train" / "summary.json")
+    if summary:
+        doc.p(f"{summary['iterations']} iterations, {summary['env_steps']:,} environment steps, "
+              f"{summary['wall_time_s']:.0f} s wall time on this machine.")
+        curves = _training_curves(root, root / "report")
+        if curves:
+            doc.figure(curves, "Mean episode reward per iteration (all training runs of this directory)")
+    else:
+        doc.missing("training", "make train")
+    ev = _load(root / "train" / "eval.json")
+    if ev:
+        doc.h(3, "Walking evaluation (Fig. 2–5)")
+        doc.table(["vx cmd", "yaw cmd", "vx mean", "|vx err|", "yaw mean", "falls", "base z", "τ p99"],
+                  [[c["vx_cmd"], c["yaw_cmd"], c["vx_mean"], c["vx_abs_error"], c["yaw_mean"], c["fall_rate"],
+                    c["base_height_mean"], c["torque_abs_p99"]] for c in ev["commands"]])
+        for f in ev.get("figures", []):
+            doc.figure(Path(f), Path(f).stem.replace("_", " "))
+        if ev.get("video"):
+            doc.link(Path(ev["video"]), "video of one robot (MP4)")
+
+    # ------------------------------------------------------------------ roll-outs
+    doc.h(2, "2. Roll-outs at added base mass")
+    ro = _load(root / "rollouts" / "summary.json")
+    if ro:
+        doc.table(["added mass [kg]", "falls", "vx mean", "share |τ| > 2.7 N·m", "max |τ|"],
+                  [[m, s["fall_rate"], s.get("vx_mean"), s["fraction_above_motor_limit"], s["torque_abs_max"]]
+                   for m, s in ro["masses"].items()])
+        doc.figure(root / "rollouts" / "torque_distributions.png", "Demanded torque per joint and added mass")
+    else:
+        doc.missing("roll-outs", "make rollout")
+
+    # ------------------------------------------------------------------ design
+    doc.h(2, "3. PEA design by Bayesian optimisation (Table I, Fig. 6)")
+    table_md = root / "design" / "table1.md"
+    if table_md.is_file():
+        doc.p(PAPER_TABLE_NOTE)
+        text = table_md.read_text()
+        doc.html.append("<pre>" + html.escape(text) + "</pre>")
+        doc.md.append(text + "\n")
+    else:
+        doc.missing("design optimisation", "make optimize")
+    for theta in sorted((root / "design").glob("mass_*/theta.json")):
+        doc.figure(theta.parent / "cost_maps.png", f"Cost maps, {theta.parent.name} (BO green, grid optimum red)")
+    compare = _load(root / "design" / "compare.json")
+    if compare:
+        doc.h(3, "Optimiser comparison")
+        doc.html.append("<pre>" + html.escape(json.dumps(compare.get("summary", compare), indent=1)[:4000])
+                        + "</pre>")
+        doc.md.append("```\n" + json.dumps(compare.get("summary", compare), indent=1)[:4000] + "\n```\n")
+        for fig in sorted((root / "design").glob("compare*.png")):
+            doc.figure(fig, "Best J vs evaluations (median, quartiles over seeds)")
+
+    # ------------------------------------------------------------------ velocity
+    doc.h(2, "4. Maximum forward velocity, PEA vs baseline")
+    vel = _load(root / "eval" / "velocity.json")
+    if vel:
+        rows = []
+        for r in vel["table"]:
+            row = [r["added_mass"]]
+            for v in ("baseline", "pea"):
+                row += [r.get(v, {}).get("max_velocity_mean"), r.get(v, {}).get("ci95"), r.get(v, {}).get("seeds")]
+            rows.append(row + [r.get("gain_percent")])
+        doc.table(["mass [kg]", "baseline [m/s]", "± 95 %", "seeds", "PEA [m/s]", "± 95 %", "seeds", "gain %"],
+                  rows)
+        p = vel["paper"]
+        doc.p(f"Paper: {p['baseline_m_s']} → {p['pea_m_s']} m/s (+{p['gain_percent']} %), masses not stated.")
+        doc.figure(root / "eval" / "velocity.png", "Measured vs commanded forward velocity")
+    else:
+        doc.missing("velocity protocol", "make velocity")
+
+    # ------------------------------------------------------------------ COT
+    doc.h(2, "5. Cost of transport (Fig. 7–8)")
+    cot = _load(root / "eval" / "cot.json")
+    if cot:
+        doc.p(f"Turning points (lowest mass from which PEA stays below the baseline) per velocity: "
+              f"{json.dumps(cot['turning_points'])}; paper: {json.dumps(cot['paper_turning_points'])}.")
+        doc.figure(root / "eval" / "cot.png", "COT, positive COT and electrical COT against added mass")
+    else:
+        doc.missing("cost of transport", "make cot")
+    closed = _load(root / "eval" / "closed_loop.json")
+    doc.h(2, "6. Closed-loop design check")
+    if closed:
+        doc.html.append("<pre>" + html.escape(json.dumps(closed, indent=1)[:4000]) + "</pre>")
+        doc.md.append("```\n" + json.dumps(closed, indent=1)[:4000] + "\n```\n")
+    else:
+        doc.missing("closed-loop check", "make closed-loop")
+
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
+             "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:3px 8px;"
+             "text-align:right}img{max-width:100%}figure{margin:1em 0}figcaption{color:#555;font-size:90%}"
+             "pre{background:#f6f6f6;padding:8px;overflow-x:auto}")
+    page = (f"<!doctype html><html><head><meta charset='utf-8'><title>legged_design {html.escape(cfg.name)}"
+            f"</title><style>{style}</style></head><body>" + "\n".join(doc.html) + "</body></html>")
+    (out / "index.html").write_text(page)
+    (out / "report.md").write_text("\n".join(doc.md))
+    print(f"[report] {out / 'index.html'}")
+    return out / "index.html"
+
+
+@stage_main
+def main(cfg: DictConfig) -> None:
+    """Assemble the run's report: ``python -m legged_design.report``."""
+    build_report(cfg)
+
+
+if __name__ == "__main__":
+    main()
