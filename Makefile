@@ -11,7 +11,7 @@ RUN := $(PY) -m legged_design
 OVR := name=$(NAME) preset=$(PRESET) $(ARGS)
 
 .PHONY: help install test test-all lint bench bench-env bench-objective train play eval-walk tensorboard \
-        rollout optimize compare-optimizers retrain velocity cot report pipeline clean-runs
+        rollout optimize compare-optimizers retrain velocity cot closed-loop report pipeline clean-runs
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-20s %s\n", $$1, $$2}'
@@ -70,6 +70,9 @@ velocity: $(PY)  ## maximum forward velocity, baseline vs PEA -> runs/$(NAME)/ev
 
 cot: $(PY)  ## cost of transport over velocities and masses -> runs/$(NAME)/eval/cot.json
 	$(RUN).cot $(OVR)
+
+closed-loop: $(PY)  ## J of the design in closed loop (unchanged and retrained policies) -> runs/$(NAME)/eval/
+	$(RUN).closed_loop $(OVR)
 
 report: $(PY)  ## figures and tables -> runs/$(NAME)/report/index.html
 	$(RUN).report $(OVR)

@@ -49,27 +49,53 @@ def bench(num_envs: int, seconds: float, naive_envs: int) -> dict:
     calls, elapsed = _timed(env_step, seconds)
     env_rate = calls * decimation * num_envs / elapsed
 
-    # (a) the same batch, same model and states, fixed controls, nothing between steps
+    # (a) the same batch and model, fixed controls, nothing between steps. The states are restored to the
+    # env's (walking, resetting robots) every 10 steps, so that (a) does not time robots lying on the floor;
+    # only the stepping is timed.
     sim = env.sim
+    snapshot = sim.batch.state.copy()
+    stepped, elapsed = 0, 0.0
+    while elapsed < seconds:
+        sim.batch.state[:] = snapshot
+        start = time.perf_counter()
+        for _ in range(10):
+            sim.step(decimation)
+        elapsed += time.perf_counter() - start
+        stepped += 10
+    raw_rate = stepped * decimation * num_envs / elapsed
 
-    def raw_step() -> None:
-        sim.step(decimation)
-
-    calls, elapsed = _timed(raw_step, seconds)
-    raw_rate = calls * decimation * num_envs / elapsed
-
-    # (c) one MjData per env, stepped from Python; timed on a subset (the rate per env is what matters)
+    # (c) what a Gymnasium-style vector env does per environment and step: write the action, mj_step with
+    # frame skip, build the observation from qpos/qvel, a reward and a termination check, then stack the
+    # observations. Same snapshot states and restores as (a); timed on a subset of environments (the rate per
+    # environment is what matters) and only while stepping.
     model = sim.get_model(0)
-    datas = [sim.get_data(i) for i in range(min(naive_envs, num_envs))]
-    ctrl = np.zeros(model.nu)
+    count = min(naive_envs, num_envs)
+    datas = [mujoco.MjData(model) for _ in range(count)]
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+
+    def restore() -> None:
+        for i, d in enumerate(datas):
+            mujoco.mj_setState(model, d, snapshot[i], spec)
 
     def naive_step() -> None:
+        observations, rewards = [], []
         for d in datas:
-            d.ctrl[:] = ctrl
+            d.ctrl[:] = d.ctrl  # the action write of a Gymnasium step (the snapshot's controls)
             mujoco.mj_step(model, d, decimation)
+            observations.append(np.concatenate([d.qpos[2:], d.qvel]))
+            rewards.append(d.qvel[0])
+            _ = d.qpos[2] < 0.15
+        np.stack(observations)
 
-    calls, elapsed = _timed(naive_step, seconds)
-    naive_rate = calls * decimation * len(datas) / elapsed
+    stepped, elapsed = 0, 0.0
+    while elapsed < seconds:
+        restore()
+        start = time.perf_counter()
+        for _ in range(10):
+            naive_step()
+        elapsed += time.perf_counter() - start
+        stepped += 10
+    naive_rate = stepped * decimation * count / elapsed
     return {
         "num_envs": num_envs,
         "threads": os.cpu_count(),

@@ -68,7 +68,7 @@ class ObjectiveConfig:
     dtype: str = "float32"  # torch dtype of the heavy batched parts; linear sufficient statistics are float64
     chunk_size: int = 256  # designs evaluated together, bounds the temporary memory (~ chunk * samples)
     device: str = "cpu"  # torch device of the batched evaluation
-    k_intervals: int = 32  # stiffness sub-intervals used to prune the quantile candidates (exact for any value)
+    k_intervals: int = 64  # stiffness sub-intervals used to prune the quantile candidates (exact for any value)
 
 
 @dataclass

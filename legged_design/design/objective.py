@@ -290,13 +290,12 @@ class RolloutObjective:
         Kc = K.to(self.dtype).unsqueeze(-1)
         cc = c.to(self.dtype).unsqueeze(-1)
         y = (self._tau_c[j, a] + Kc * self._q_c[j, a] - cc).abs_() + self._pad_c[j, a]  # (B, 6, C)
-        m = self._m_need
-        top = torch.topk(y, m, dim=-1, sorted=True).values  # descending
-        per_joint = _interp(top, self._m, self._frac)
+        # unsorted top-m plus the two smallest of it: half the cost of a sorted top-m
+        top = torch.topk(y, self._m_need, dim=-1, sorted=False).values
+        per_joint = _quantile_from_top(top, self._m, self._frac)
         if self.cfg.robust_mode == "pooled":
-            flat = top.reshape(top.shape[0], -1)
-            top_p = torch.topk(flat, self._m_pool, dim=-1, sorted=True).values
-            robust = _interp(top_p, self._m_pool, self._frac_pool)
+            flat = torch.topk(top.reshape(top.shape[0], -1), self._m_pool, dim=-1, sorted=False).values
+            robust = _quantile_from_top(flat, self._m_pool, self._frac_pool)
         else:
             robust = per_joint.max(dim=-1).values
         return robust.double(), per_joint.double()
@@ -371,12 +370,21 @@ class RolloutObjective:
         }
 
 
-def _interp(top: torch.Tensor, m: int, frac: float) -> torch.Tensor:
-    """Quantile from descending top values: m-th largest + frac * ((m-1)-th largest - m-th largest)."""
-    lo = top[..., m - 1]
-    if m < 2 or frac == 0.0:
-        return lo
-    return lo + frac * (top[..., m - 2] - lo)
+def _quantile_from_top(top: torch.Tensor, m: int, frac: float) -> torch.Tensor:
+    """Quantile from an unsorted set of the L >= m largest values (last dim).
+
+    m-th largest + frac * ((m-1)-th largest - m-th largest), see :func:`_quantile_rank`.
+    """
+    L = top.shape[-1]
+    if m == 1:
+        return top.max(dim=-1).values
+    if L == m:
+        two = torch.topk(top, 2, dim=-1, largest=False, sorted=True).values  # m-th and (m-1)-th largest
+        lo, hi = two[..., 0], two[..., 1]
+    else:
+        lo = torch.kthvalue(top, L - m + 1, dim=-1).values
+        hi = torch.kthvalue(top, L - m + 2, dim=-1).values
+    return lo if frac == 0.0 else lo + frac * (hi - lo)
 
 
 # ---------------------------------------------------------------------- reference helpers (one design, numpy)

@@ -60,7 +60,7 @@ def plot_cost_maps(
         ax.set_xlim(maps.q0[g].min(), maps.q0[g].max())
         ax.set_ylim(maps.K[g].min(), maps.K[g].max())
         fig.colorbar(mesh, ax=ax, label="J")
-    axes[0].legend(loc="upper right", fontsize=7)
+    axes[0].legend(loc="best", fontsize=7, framealpha=0.7)
     fig.suptitle((title + ": " if title else "") + "cost maps, other groups without spring (K = 0)")
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -1,9 +1,9 @@
 """Stage ``pipeline`` (``make pipeline``): every stage in order into one run directory.
 
-train → eval-walk → rollout → optimize → retrain → velocity → cot → report. A finished stage is recorded in
-``<run_dir>/pipeline.json`` (with its wall time) and skipped on the next run; an interrupted stage is re-entered
-and resumes from what it had saved (checkpoints, roll-out files, BO histories). ``pipeline.stages`` … (the
-``PIPELINE_STAGES`` environment variable, comma-separated) restricts the run to some stages.
+train → eval-walk → rollout → optimize → retrain → velocity → cot → closed-loop → report. A finished stage is
+recorded in ``<run_dir>/pipeline.json`` (with its wall time) and skipped on the next run; an interrupted stage is
+re-entered and resumes from what it had saved (checkpoints, roll-out files, BO histories). The
+``PIPELINE_STAGES`` environment variable (comma-separated stage names) restricts a run to some stages.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from typing import Any
 
 from omegaconf import DictConfig, open_dict
 
+from legged_design.stages.closed_loop import check_designs
 from legged_design.stages.common import run_dir, stage_main, write_json
 from legged_design.stages.cot import evaluate_cot
 from legged_design.stages.optimize import run_optimize
@@ -43,6 +44,7 @@ STAGES: list[tuple[str, Callable[[DictConfig], Any]]] = [
     ("retrain", run_retraining),
     ("velocity", evaluate_velocity),
     ("cot", evaluate_cot),
+    ("closed-loop", check_designs),
     ("report", build_report),
 ]
 

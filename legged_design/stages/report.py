@@ -102,7 +102,8 @@ def build_report(cfg: DictConfig) -> Path:
     doc.h(1, f"legged_design run '{cfg.name}'")
     pipeline = _load(root / "pipeline.json")
     doc.p(f"Preset {cfg.preset}; control type {cfg.control.type}; {cfg.env.num_envs} environments; "
-          f"{cfg.train.max_iterations} training iterations; policy at {1 / (cfg.env.sim_dt * cfg.env.decimation):.0f} Hz.")
+          f"{cfg.train.max_iterations} training iterations; "
+          f"policy at {1 / (cfg.env.sim_dt * cfg.env.decimation):.0f} Hz.")
     if pipeline:
         doc.table(["stage", "wall time [s]", "finished"],
                   [[k, v["wall_time_s"], v.get("finished")] for k, v in pipeline["stages"].items()])

@@ -1,0 +1,125 @@
+"""Closed-loop design objective: J measured in simulation with the candidate springs applied.
+
+The replay objective (:mod:`legged_design.design.objective`) assumes the joint trajectories do not change when a
+spring is added. In closed loop they do: the policy feels the spring. :class:`ClosedLoopObjective` runs the
+trained policy with control type S — the training law on the motor plus the candidate spring on the measured
+joint angle — for a group of robots per candidate, several candidates in one batched simulation, records the
+motor torque at the physics rate, and evaluates the same J (robust max |τ_m| + α·E) on what the motor really did.
+It is a drop-in objective for :func:`legged_design.design.bo.run_bo` (a ``(B, 6)`` batch in, ``(B,)`` costs out),
+costing seconds per evaluation instead of milliseconds: the setting where BO's sample efficiency matters.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from legged_design.analysis.evaluation import eval_config, run_policy
+from legged_design.config.design import ObjectiveConfig
+from legged_design.design.objective import reference_cost
+from legged_design.design.params import theta_to_joint
+from legged_design.design.rollout_file import Rollout
+from legged_design.envs.legged_env import LeggedEnv
+from legged_design.rl import load_policy
+
+
+def spring_config(cfg: DictConfig) -> DictConfig:
+    """The training configuration with control type S on top of its own motor law (T or P)."""
+    c = copy.deepcopy(cfg)
+    base = str(cfg.control.type) if str(cfg.control.type) != "S" else str(cfg.control.spring_base)
+    with open_dict(c):
+        c.control.type = "S"
+        c.control.spring_base = base
+        c.control.spring.theta_file = ""
+    return c
+
+
+class ClosedLoopObjective:
+    """J(θ) in closed loop for batches of designs.
+
+    Args:
+        train_dir: a training directory (its ``config.yaml`` and last checkpoint define the policy).
+        checkpoint: the checkpoint to run.
+        objective: the J definition (same fields as the replay objective).
+        added_mass: base mass added to every robot [kg].
+        robots: robots per candidate.
+        candidates: candidates simulated together (larger batches are split).
+        duration_s, settle_s: measured window and settling time.
+        command: the walking command.
+        torque_limit: motor limit while measuring (relaxed, as the roll-outs are recorded).
+    """
+
+    def __init__(self, train_cfg: DictConfig, checkpoint: str | Path, objective: ObjectiveConfig, added_mass: float,
+                 robots: int = 16, candidates: int = 8, duration_s: float = 5.0, settle_s: float = 1.0,
+                 command: tuple[float, float, float] = (0.5, 0.0, 0.0), torque_limit: float = 10.0) -> None:
+        self.objective = objective
+        self.added_mass = float(added_mass)
+        self.robots, self.candidates = int(robots), int(candidates)
+        self.duration_s, self.settle_s = float(duration_s), float(settle_s)
+        self.command = list(command)
+        cfg = eval_config(spring_config(train_cfg), self.robots * self.candidates, duration_s + settle_s,
+                          torque_limit=torque_limit)
+        self.env = LeggedEnv(cfg)
+        _, self.policy = load_policy(self.env, cfg.train, checkpoint)
+        self.n_evaluations = 0
+        self.last_parts: list[dict[str, float]] = []
+
+    def __call__(self, theta: torch.Tensor | np.ndarray) -> torch.Tensor:
+        theta = np.atleast_2d(np.asarray(theta, dtype=np.float64))
+        costs, parts = [], []
+        for start in range(0, len(theta), self.candidates):
+            chunk = theta[start : start + self.candidates]
+            for p in self._evaluate(chunk):
+                costs.append(p["cost"])
+                parts.append(p)
+        self.n_evaluations += len(theta)
+        self.last_parts = parts
+        return torch.tensor(costs, dtype=torch.float64)
+
+    def _evaluate(self, thetas: np.ndarray) -> list[dict[str, float]]:
+        env, r = self.env, self.robots
+        K = np.zeros((env.num_envs, 6))
+        q0 = np.zeros((env.num_envs, 6))
+        for i, th in enumerate(thetas):
+            k, q = theta_to_joint(th)
+            K[i * r : (i + 1) * r] = k
+            q0[i * r : (i + 1) * r] = q
+        env.set_spring(K, q0)
+        run = run_policy(env, self.policy, self.command, self.added_mass, self.duration_s, self.settle_s,
+                         record_substeps=True)
+        s = run.substeps
+        repeat = s["q"].shape[0] // run.alive.shape[0]
+        valid = np.repeat(run.alive, repeat, axis=0)
+        out = []
+        for i in range(len(thetas)):
+            sel = slice(i * r, (i + 1) * r)
+            rollout = Rollout(
+                q=np.swapaxes(s["q"][:, sel], 0, 1), qd=np.swapaxes(s["qd"][:, sel], 0, 1),
+                tau=np.swapaxes(s["tau"][:, sel], 0, 1), dt=float(s["dt_substep"]), added_mass=self.added_mass,
+                valid=np.swapaxes(valid[:, sel], 0, 1), fell=run.fell[sel],
+            )
+            # the recorded torque is the motor's own: evaluate J with no further spring
+            cost = reference_cost(rollout, np.zeros(6), self.objective)
+            out.append({"cost": cost["cost"], "robust_max": cost["robust_max"], "energy": cost["energy"],
+                        "fall_rate": float(run.fell[sel].mean())})
+        return out
+
+
+def load_train_config(train_dir: str | Path) -> DictConfig:
+    cfg = OmegaConf.load(Path(train_dir) / "config.yaml")
+    assert isinstance(cfg, DictConfig)
+    return cfg
+
+
+def closed_loop_check(train_cfg: DictConfig, checkpoint: str | Path, designs: dict[str, np.ndarray],
+                      objective: ObjectiveConfig, added_mass: float, **kwargs: Any) -> dict[str, Any]:
+    """J in closed loop for named designs (e.g. no spring, the BO optimum, the grid optimum)."""
+    obj = ClosedLoopObjective(train_cfg, checkpoint, objective, added_mass, candidates=len(designs), **kwargs)
+    names = list(designs)
+    obj(np.stack([designs[n] for n in names]))
+    return {name: part for name, part in zip(names, obj.last_parts, strict=True)}

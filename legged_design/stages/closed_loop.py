@@ -1,0 +1,72 @@
+"""Stage ``closed_loop`` (``make closed-loop``): does the chosen design still lower J when the springs are real?
+
+The design was optimised on roll-outs recorded without springs. At ``retrain.design_mass`` this stage measures
+J (same definition as the optimiser's) in closed loop:
+
+1. the unchanged baseline policy (``train/``) with no spring and with the design's spring;
+2. the retrained policies: ``retrain/pea_s<seed>`` (with its spring) and ``retrain/baseline_s<seed>``;
+
+beside the replay prediction stored in ``theta.json``. Writes ``<run_dir>/eval/closed_loop.json``.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from legged_design.analysis.closed_loop import closed_loop_check, load_train_config
+from legged_design.config.design import ObjectiveConfig
+from legged_design.design.params import dict_to_theta
+from legged_design.rl import resolve_checkpoint
+from legged_design.stages.common import run_dir, set_torch_threads, stage_main, write_json
+from legged_design.stages.retrain import retrain_run_name, theta_path
+
+
+def check_designs(cfg: DictConfig) -> dict[str, Any]:
+    root = run_dir(cfg)
+    set_torch_threads(int(cfg.train.torch_threads))
+    path = theta_path(cfg)
+    doc = json.loads(path.read_text())
+    theta = dict_to_theta(doc)
+    objective: ObjectiveConfig = OmegaConf.to_object(cfg.design.objective)
+    mass = float(cfg.retrain.design_mass)
+    kwargs = {"robots": int(cfg.velocity.num_envs), "duration_s": float(cfg.rollout.duration_s),
+              "settle_s": float(cfg.rollout.settle_s), "command": tuple(cfg.rollout.command),
+              "torque_limit": float(cfg.rollout.torque_limit)}
+    result: dict[str, Any] = {"design": str(path), "added_mass": mass, "theta": theta.tolist(),
+                              "replay_prediction": {"cost": doc.get("cost"), "parts": doc.get("parts")}}
+    train_dir = root / "train"
+    ckpt = resolve_checkpoint("", train_dir, "train")
+    result["unchanged_policy"] = closed_loop_check(
+        load_train_config(train_dir), ckpt, {"no_spring": np.zeros(6), "design": theta}, objective, mass, **kwargs)
+    retrained = {}
+    for seed in cfg.retrain.seeds:
+        for variant, design in (("pea", theta), ("baseline", np.zeros(6))):
+            d = root / retrain_run_name(variant, int(seed))
+            if not (d / "config.yaml").is_file():
+                continue
+            part = closed_loop_check(load_train_config(d), resolve_checkpoint("", d, "retrain"),
+                                     {variant: design}, objective, mass, **kwargs)
+            retrained[f"{variant}_s{seed}"] = part[variant]
+    result["retrained_policies"] = retrained
+    write_json(root / "eval" / "closed_loop.json", result)
+    u = result["unchanged_policy"]
+    print(f"[closed-loop] unchanged policy, +{mass:g} kg: J no spring {u['no_spring']['cost']:.3f}, "
+          f"J design {u['design']['cost']:.3f} (replay predicted {doc.get('cost')})")
+    for k, v in retrained.items():
+        print(f"[closed-loop] retrained {k}: J {v['cost']:.3f} (robust max {v['robust_max']:.3f} N·m, "
+              f"energy {v['energy']:.3f} W, falls {100 * v['fall_rate']:.0f} %)")
+    return result
+
+
+@stage_main
+def main(cfg: DictConfig) -> None:
+    """Closed-loop check of the design: ``python -m legged_design.closed_loop``."""
+    check_designs(cfg)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,182 @@
+"""BO loop: recovery of a known optimum, persistence, kill-and-resume, outputs, Table I equivalent."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from legged_design.config.design import BOConfig, DesignConfig
+from legged_design.design.bo import (
+    CONFIG_FILE,
+    HISTORY_FILE,
+    THETA_FILE,
+    BOError,
+    build_table1,
+    lhs_design,
+    optimize_rollout,
+    read_history,
+    run_bo,
+)
+from legged_design.design.objective import RolloutObjective
+from legged_design.design.params import DesignBounds, default_bounds, dict_to_theta
+from legged_design.design.rollout_file import rollout_path, save_rollout, synthetic_rollout
+
+THETA_STAR = np.array([0.8, 1.2, 1.0, 0.2, 0.5, -0.8])
+#: A box around the synthetic gait (rest angles within about 0.6 rad of the swing) so that a small budget suffices.
+BOX = DesignBounds(np.array([0.0, 0.0, 0.0, -0.3, 0.0, -1.3]), np.array([2.0, 2.0, 2.0, 0.8, 1.0, -0.2]))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _one_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+@pytest.fixture(scope="module")
+def objective() -> RolloutObjective:
+    # large, equal swings on every joint make K and K q0 separately identifiable
+    ro = synthetic_rollout(10, 4.0, 100.0, theta_star=THETA_STAR, amplitude=[0.4] * 6, seed=1)
+    return RolloutObjective(ro, BOX, alpha=20.0, energy_model="joule")
+
+
+def _cfg(**kw) -> BOConfig:
+    base = {"model": "gp", "num_initial": 5, "budget": 9, "num_restarts": 2, "raw_samples": 64, "progress": False,
+            "tensorboard": False}
+    base.update(kw)
+    return BOConfig(**base)
+
+
+class Recorder:
+    """Batch objective that logs every design it sees and can simulate a kill after ``fail_after`` calls."""
+
+    def __init__(self, inner, fail_after: int | None = None):
+        self.inner, self.fail_after, self.seen = inner, fail_after, []
+
+    def __call__(self, theta: torch.Tensor) -> torch.Tensor:
+        if self.fail_after is not None and len(self.seen) >= self.fail_after:
+            raise KeyboardInterrupt("simulated kill")
+        self.seen.extend(theta.numpy().copy())
+        return self.inner(theta)
+
+
+def test_gp_bo_recovers_known_optimum(objective, tmp_path):
+    res = run_bo(objective, BOX, _cfg(num_initial=10, budget=60, num_restarts=4, raw_samples=256), tmp_path)
+    assert res.n_evaluations == 60
+    K_err = np.abs(res.theta[:3] - THETA_STAR[:3]) / THETA_STAR[:3]
+    q0_err = np.abs(res.theta[3:] - THETA_STAR[3:])
+    assert np.all(K_err < 0.05), K_err
+    assert np.all(q0_err < 0.05), q0_err
+
+
+def test_history_and_outputs(objective, tmp_path):
+    res = run_bo(objective, BOX, _cfg(tensorboard=True), tmp_path, added_mass=3.0, objective_info={"note": "x"})
+    hist = read_history(tmp_path / HISTORY_FILE)
+    assert [r["index"] for r in hist] == list(range(9))
+    assert [r["phase"] for r in hist] == ["init"] * 5 + ["bo"] * 4
+    r = hist[-1]
+    np.testing.assert_allclose(r["theta_paper"][:3], -np.asarray(r["theta"][:3]))
+    assert r["fit_time_s"] > 0 and r["acq_time_s"] > 0 and {"robust_max", "energy"} <= set(r["parts"])
+    np.testing.assert_allclose(BOX.from_unit(np.asarray(r["theta_unit"])), r["theta"])
+    doc = json.loads((tmp_path / THETA_FILE).read_text())
+    assert doc["evaluations"] == 9 and doc["added_mass"] == 3.0 and doc["model"] == "gp"
+    assert doc["cost"] == pytest.approx(res.cost) == pytest.approx(min(x["cost"] for x in hist))
+    np.testing.assert_allclose(dict_to_theta(doc), res.theta)
+    assert doc["hip_roll"]["k_paper"] == pytest.approx(-doc["hip_roll"]["stiffness"])
+    assert any((tmp_path / "tensorboard").iterdir())
+    with pytest.raises(BOError, match="already holds 9 evaluations"):
+        run_bo(objective, BOX, _cfg(resume=False), tmp_path)
+
+
+@pytest.mark.parametrize("fail_after", [3, 7])  # killed in the initial design / in the BO phase
+def test_kill_and_resume_loses_and_repeats_nothing(objective, tmp_path, fail_after):
+    ref_dir, run_dir = tmp_path / "ref", tmp_path / "run"
+    ref = run_bo(Recorder(objective), BOX, _cfg(), ref_dir)
+    first = Recorder(objective, fail_after=fail_after)
+    with pytest.raises(KeyboardInterrupt):
+        run_bo(first, BOX, _cfg(), run_dir)
+    assert len(read_history(run_dir / HISTORY_FILE)) == fail_after
+    second = Recorder(objective)
+    res = run_bo(second, BOX, _cfg(), run_dir)
+    assert len(first.seen) + len(second.seen) == res.n_evaluations == 9
+    hist = read_history(run_dir / HISTORY_FILE)
+    assert [r["index"] for r in hist] == list(range(9))
+    assert len({tuple(np.round(r["theta"], 12)) for r in hist}) == 9  # nothing evaluated twice
+    np.testing.assert_allclose(np.stack(first.seen + second.seen), res.X)  # nothing lost
+    lhs = BOX.from_unit(lhs_design(5, seed=0))
+    np.testing.assert_allclose(res.X[:5], lhs)  # the LHS points owed were the same seeded ones
+    np.testing.assert_allclose(res.X, ref.X, atol=1e-6)  # and the run continued as if never stopped
+
+
+def test_resume_drops_truncated_last_line_and_extends_budget(objective, tmp_path):
+    run_bo(objective, BOX, _cfg(), tmp_path)
+    with open(tmp_path / HISTORY_FILE, "a") as f:
+        f.write('{"index": 9, "phase": "bo", "the')  # killed mid-write
+    res = run_bo(objective, BOX, _cfg(budget=10), tmp_path)
+    hist = read_history(tmp_path / HISTORY_FILE)
+    assert res.n_evaluations == 10 and [r["index"] for r in hist] == list(range(10))
+    assert all(json.loads(line) for line in (tmp_path / HISTORY_FILE).read_text().splitlines())
+
+
+def test_resume_refuses_changed_settings(objective, tmp_path):
+    run_bo(objective, BOX, _cfg(budget=5), tmp_path)
+    with pytest.raises(BOError, match=r"bo\.seed=0, now 1"):
+        run_bo(objective, BOX, _cfg(budget=6, seed=1), tmp_path)
+    with pytest.raises(BOError, match="other design bounds"):
+        run_bo(objective, default_bounds(), _cfg(budget=6), tmp_path)
+    assert json.loads((tmp_path / CONFIG_FILE).read_text())["pinned"]["seed"] == 0
+
+
+def test_budget_smaller_than_initial_design_is_rejected(objective, tmp_path):
+    with pytest.raises(ValueError, match=r"bo\.budget = 3 is smaller than bo\.num_initial = 5"):
+        run_bo(objective, BOX, _cfg(budget=3), tmp_path)
+
+
+def test_objective_may_return_parts_mapping(tmp_path):
+    def f(theta: torch.Tensor) -> dict[str, torch.Tensor]:
+        c = ((BOX.to_unit(theta) - 0.3) ** 2).sum(-1)
+        return {"cost": c, "sim_falls": torch.zeros_like(c)}
+
+    res = run_bo(f, BOX, _cfg(budget=6), tmp_path)
+    assert res.history[-1]["parts"] == {"sim_falls": 0.0}
+
+
+def test_qbatch_uses_qlogei(objective, tmp_path):
+    res = run_bo(objective, BOX, _cfg(budget=9, q=2), tmp_path)
+    its = [r["iteration"] for r in res.history if r["phase"] == "bo"]
+    assert its == [0, 0, 1, 1]
+
+
+def test_saas_model_runs_and_logs_lengthscales(objective, tmp_path):
+    cfg = _cfg(model="saas", num_initial=5, budget=6, warmup_steps=32, num_samples=32, thinning=8, tensorboard=True)
+    res = run_bo(objective, BOX, cfg, tmp_path)
+    assert res.n_evaluations == 6 and res.history[-1]["model"] == "saas"
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    ev = EventAccumulator(str(tmp_path / "tensorboard"))
+    ev.Reload()
+    tags = set(ev.Tags()["scalars"])
+    assert {"BO/best_cost", "BO/cost", "BO/fit_time_s", "BO/acq_time_s", "BO/lengthscale/K_knee"} <= tags
+
+
+def test_optimize_rollout_end_to_end_and_table1(tmp_path):
+    ro = synthetic_rollout(4, 1.0, 100.0, theta_star=THETA_STAR, residual=0.1, added_mass=3.0, seed=2)
+    path = save_rollout(rollout_path(tmp_path / "run", 3.0), ro, meta={"checkpoint": "none"})
+    cfg = DesignConfig(added_mass=3.0, grid_resolution=6)
+    cfg.bo = _cfg(budget=7)
+    res = optimize_rollout(path, cfg, tmp_path / "design" / "3")
+    assert res.n_evaluations == 7
+    doc = json.loads((tmp_path / "design" / "3" / THETA_FILE).read_text())
+    assert doc["objective"]["energy_model"] == "joule" and doc["objective"]["rollout_meta"] == {"checkpoint": "none"}
+    assert (tmp_path / "design" / "3" / "cost_maps.png").exists()
+    csv_path, md_path = build_table1({3.0: tmp_path / "design" / "3" / THETA_FILE, 4.0: doc}, tmp_path / "report")
+    md = md_path.read_text()
+    assert "-1.8602" in md and "| 4 |" in md  # paper's 3 kg knee k* next to ours; no paper row for 4 kg
+    assert csv_path.read_text().splitlines()[0].startswith("added_mass,hip_roll_K")
+    cfg.added_mass = 2.0
+    with pytest.raises(BOError, match="recorded with 3.0"):
+        optimize_rollout(path, cfg, tmp_path / "design" / "2")
