@@ -1,0 +1,97 @@
+"""Retraining with a design file, the maximum-velocity protocol, COT and their input errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from legged_design.analysis.energy import EnergyMeter, cost_of_transport
+from legged_design.envs.legged_env import LeggedEnv
+from legged_design.envs.springs import SpringFileError
+from legged_design.robots.description import load_robot
+from legged_design.stages.retrain import run_retraining, variant_config
+from legged_design.stages.velocity import evaluate_velocity
+
+THETA = {"hip_roll": {"stiffness": 0.3, "rest_angle": 0.1, "k_paper": -0.3},
+         "hip_pitch": {"stiffness": 1.2, "rest_angle": 0.7, "k_paper": -1.2},
+         "knee": {"stiffness": 1.8, "rest_angle": -1.4, "k_paper": -1.8}}
+
+
+def write_theta(tmp_path, doc=THETA):
+    path = tmp_path / "theta.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_s_control_with_a_theta_file_applies_the_designed_spring(make_cfg, tmp_path):
+    path = write_theta(tmp_path)
+    env = LeggedEnv(make_cfg("control=S", "env.num_envs=3", f"control.spring.theta_file={path}"))
+    K = np.array([0.3, 1.2, 1.8, 0.3, 1.2, 1.8])
+    q0 = np.array([0.1, 0.7, -1.4, -0.1, 0.7, -1.4])  # right hip roll mirrored
+    np.testing.assert_allclose(env.spring_stiffness.numpy(), np.tile(K, (3, 1)), rtol=1e-6)
+    env.step(torch.zeros(3, 6))
+    q = env.sim.qpos[:, env.qpos_adr.numpy()]
+    env.sim.forward()
+    np.testing.assert_allclose(env.sim.qfrc_spring[:, env.qvel_adr.numpy()], -K * (q - q0), atol=1e-9)
+
+
+@pytest.mark.parametrize(("doc", "message"), [
+    (None, "not found; run the optimize stage"),
+    ("{not json", "not valid JSON"),
+    ({"hip_roll": {"stiffness": 1.0}}, "entry 'hip_roll' with 'stiffness' and 'rest_angle' is missing"),
+    ({**THETA, "knee": {"stiffness": -1.0, "rest_angle": 0.0}}, "knee.stiffness=-1.0 is negative"),
+])
+def test_missing_or_malformed_theta_file(tmp_path, doc, message):
+    from legged_design.envs.springs import spring_from_theta_file
+
+    path = tmp_path / "theta.json"
+    if doc is not None:
+        path.write_text(doc if isinstance(doc, str) else json.dumps(doc))
+    with pytest.raises(SpringFileError, match=message):
+        spring_from_theta_file(path, load_robot("bolt"))
+
+
+def test_retrain_variants_and_velocity_protocol(make_cfg, tmp_path):
+    path = write_theta(tmp_path)
+    cfg = make_cfg(f"retrain.theta_file={path}", "retrain.design_mass=1.0", "velocity.masses=[0.0,1.0]")
+    pea = variant_config(cfg, "pea", 0)
+    assert pea.control.type == "S" and pea.control.spring_base == "P"
+    assert list(pea.env.domain_rand.added_mass_range) == [0.0, 1.0]
+    base = variant_config(cfg, "baseline", 0)
+    assert base.control.type == "P"
+    run_retraining(cfg)
+    result = evaluate_velocity(cfg)
+    assert {r["added_mass"] for r in result["table"]} == {0.0, 1.0}
+    for row in result["table"]:
+        assert {"pea", "baseline", "gain_percent"} <= set(row)
+    curve = result["runs"]["pea_s0"]["masses"]["0.0"]["curve"]
+    assert [c["vx_cmd"] for c in curve] == [0.0, 0.2, 0.4]
+    saved = json.loads((tmp_path / "run" / "eval" / "velocity.json").read_text())
+    assert saved["paper"]["gain_percent"] == pytest.approx(19.11)
+
+
+def test_energy_meter_integrates_motor_work_exactly(make_cfg):
+    """The meter's net work equals Σ τ·Δq from an independent substep record."""
+    env = LeggedEnv(make_cfg("env.num_envs=4", "control=T"))
+    meter = EnergyMeter(4, env.sim_dt, env.robot.actuator)
+    meter.active = True
+    records = []
+
+    def hook(q, qd, tau, spring):
+        meter(q, qd, tau, spring)
+        records.append((q, tau))
+
+    env.substep_hook = hook
+    gen = torch.Generator().manual_seed(1)
+    for _ in range(20):
+        env.step(0.5 * torch.randn(4, 6, generator=gen))
+    q_end = env.sim.qpos[:, env.qpos_adr.numpy()].copy()
+    meter.finish(q_end)
+    qs = np.stack([q for q, _ in records] + [q_end])
+    taus = np.stack([t for _, t in records])
+    np.testing.assert_allclose(meter.work, (taus * np.diff(qs, axis=0)).sum(axis=(0, 2)), rtol=1e-10)
+    assert (meter.positive_work >= meter.work - 1e-12).all()
+    assert np.isnan(cost_of_transport(np.ones(1), np.ones(1), np.zeros(1)))[0]
