@@ -11,7 +11,7 @@ RUN := $(PY) -m legged_design
 OVR := name=$(NAME) preset=$(PRESET) $(ARGS)
 
 .PHONY: help install test test-all lint bench bench-env bench-objective train play eval-walk tensorboard \
-        rollout optimize compare-optimizers retrain velocity cot closed-loop report pipeline clean-runs
+        rollout optimize compare-optimizers retrain velocity cot closed-loop report report-check pipeline clean-runs
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-20s %s\n", $$1, $$2}'
@@ -76,6 +76,12 @@ closed-loop: $(PY)  ## J of the design in closed loop (unchanged and retrained p
 
 report: $(PY)  ## figures and tables -> runs/$(NAME)/report/index.html
 	$(RUN).report $(OVR)
+
+report-check:  ## render the report in headless Chromium -> runs/$(NAME)/report/screenshot.png
+	chromium --headless --no-sandbox --disable-gpu --disable-quic --no-first-run --disable-background-networking \
+	  --disable-component-update --disable-sync --user-data-dir=$$(mktemp -d) --window-size=1200,3000 \
+	  --screenshot=runs/$(NAME)/report/screenshot.png file://$(CURDIR)/runs/$(NAME)/report/index.html
+	@echo "screenshot: runs/$(NAME)/report/screenshot.png"
 
 pipeline: $(PY)  ## all stages into runs/$(NAME)/, skipping finished ones
 	$(RUN).pipeline $(OVR)

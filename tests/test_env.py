@@ -131,3 +131,14 @@ class _Recorder:
         self.qd.append(qd)
         self.tau.append(tau)
         self.spring.append(spring)
+
+
+def test_symmetry_augmentation_trains_with_rsl_rl(make_cfg):
+    """rsl_rl's symmetry extension runs with the Bolt mirror function (data augmentation)."""
+    from legged_design.stages.train import run_training
+
+    cfg = make_cfg("train.max_iterations=1", "++train.algorithm.symmetry_cfg.use_data_augmentation=true",
+                   "++train.algorithm.symmetry_cfg.data_augmentation_func="
+                   "legged_design.envs.symmetry:mirror_augmentation")
+    summary = run_training(cfg)
+    assert summary["iterations"] == 1

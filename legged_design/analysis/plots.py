@@ -48,7 +48,7 @@ def plot_torques(run: PolicyRun, path: Path, title: str, torque_limit: float) ->
     """Motor torque per joint over time (mean ± std over robots), like Fig. 3 / 5."""
     t = np.arange(run.alive.shape[0]) * run.dt
     fig, axes = plt.subplots(2, 3, figsize=(13, 5.5), sharex=True, sharey=True)
-    for j, ax in enumerate(axes.T.flatten()):
+    for j, ax in enumerate(axes.flatten()):  # row 0: left leg, row 1: right leg
         _band(ax, t, run.motor_torque[:, :, j], run.alive, "motor torque", "tab:red")
         for s in (-1, 1):
             ax.axhline(s * torque_limit, color="k", linewidth=0.8, linestyle=":")

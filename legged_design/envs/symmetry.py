@@ -1,0 +1,28 @@
+"""Left/right mirror augmentation for rsl_rl's symmetry extension (Mittal et al. 2024).
+
+Enable with ``train.algorithm.symmetry_cfg={use_data_augmentation: true, use_mirror_loss: false,
+mirror_loss_coeff: 0.0, data_augmentation_func: "legged_design.envs.symmetry:mirror_augmentation"}``.
+Each observation term knows how it mirrors (``envs/observations.py``); actions mirror like joint angles.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from tensordict import TensorDict
+
+
+def mirror_augmentation(env: Any, obs: TensorDict | None = None, actions: torch.Tensor | None = None
+                        ) -> tuple[TensorDict | None, torch.Tensor | None]:
+    """Return ``[original; mirrored]`` observations and actions (either may be None)."""
+    obs_out = None
+    if obs is not None:
+        groups = {"policy": env.obs_policy, "critic": env.obs_critic}
+        data = {k: torch.cat([obs[k], groups[k].mirror(env, obs[k])], dim=0) for k in obs.keys()}
+        obs_out = TensorDict(data, batch_size=[2 * obs.batch_size[0]], device=obs.device)
+    act_out = None
+    if actions is not None:
+        mirrored = actions[..., env.mirror_index] * env.mirror_sign.to(actions.dtype)
+        act_out = torch.cat([actions, mirrored], dim=0)
+    return obs_out, act_out
