@@ -18,7 +18,7 @@ from legged_design.rewards.pbrs import RewardConfigError
 
 def test_default_and_paper_observation_layouts(make_cfg):
     env = LeggedEnv(make_cfg("env.num_envs=4"))
-    assert env.obs_policy.dim == 33
+    assert env.obs_policy.dim == 35
     assert [n for n, _ in env.obs_policy.layout()][0] == "base_height"
     paper = LeggedEnv(make_cfg("env.num_envs=4", "env/observations=paper"))
     assert paper.obs_policy.dim == 39  # the paper's 33 + the previous action

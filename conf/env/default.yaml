@@ -4,6 +4,7 @@ num_threads: 0
 sim_dt: 0.005
 decimation: 2
 episode_length_s: 20.0
+gait_frequency: 1.5
 commands:
   resampling_time_s: 5.0
   heading_command: false

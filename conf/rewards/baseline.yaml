@@ -11,12 +11,13 @@ scales:
   action_rate: -0.01
   feet_air_time: 2.0
   single_stance: 0.5
+  phase_contact: 1.0     # feet follow the gait clock (observation gait_phase)
   collision: -1.0
   dof_pos_limits: -1.0
   torque_limits: -0.2
   symmetry: 0.2
   stand_still: -0.5
-  termination: -5.0
+  termination: -200.0    # × dt = -2 per fall
   orientation_kernel: 1.0
   base_height_kernel: 1.0
   joint_regularization: 0.5

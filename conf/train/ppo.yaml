@@ -3,7 +3,7 @@ max_iterations: 300
 num_steps_per_env: 24
 save_interval: 50
 init_at_random_ep_len: true
-torch_threads: 0
+torch_threads: 1
 algorithm:
   class_name: PPO
   learning_rate: 1.0e-3
@@ -24,7 +24,7 @@ actor:
   hidden_dims: [128, 128]
   activation: elu
   obs_normalization: true
-  distribution_cfg: {class_name: GaussianDistribution, init_std: 1.0, std_type: scalar}
+  distribution_cfg: {class_name: GaussianDistribution, init_std: 0.5, std_type: scalar}
 critic:
   class_name: MLPModel
   hidden_dims: [128, 128]

@@ -112,6 +112,8 @@ class EnvConfig:
     decimation: int = 2
     """Physics substeps per policy step (0.005 s × 2 → 100 Hz policy, as in the paper)."""
     episode_length_s: float = 20.0
+    gait_frequency: float = 1.5
+    """Frequency of the gait clock [Hz] behind the ``gait_phase`` observation and ``phase_contact`` reward."""
     observations: ObservationsConfig = field(default_factory=ObservationsConfig)
     commands: CommandsConfig = field(default_factory=CommandsConfig)
     init: InitConfig = field(default_factory=InitConfig)

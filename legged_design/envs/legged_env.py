@@ -127,6 +127,9 @@ class LeggedEnv(VecEnv):
         self.common_step_counter = 0
         self.push_interval = max(1, round(dr.push_interval_s / self.dt))
         self.substep_hook: SubstepHook | None = None
+        self.gait_frequency = float(env_cfg.gait_frequency)
+        self.gait_phase = torch.zeros(n)
+        """Phase φ ∈ [0, 1) of a gait clock at ``env.gait_frequency``, random at reset (an observation term)."""
         self.num_diverged = 0
         self._finished_tracking: list[float] = []
         self._metric_logs: list[tuple[dict[str, float], int]] = []
@@ -199,6 +202,7 @@ class LeggedEnv(VecEnv):
 
         self.episode_length_buf += 1
         self.common_step_counter += 1
+        self.gait_phase = torch.remainder(self.gait_phase + self.gait_frequency * self.dt, 1.0)
         self._refresh_state()
         self._update_feet()
         self.commands_gen.step(self.episode_length_buf, self.base_quat)
@@ -339,6 +343,7 @@ class LeggedEnv(VecEnv):
         self.last_actions[ids] = 0.0
         self.feet_air_time[ids] = 0.0
         self.last_contacts[ids] = False
+        self.gait_phase[ids] = torch.rand(n, generator=self.gen)
         self.episode_length_buf[ids] = 0
         self.commands_gen.resample(ids)
         if hasattr(self, "joint_pos"):

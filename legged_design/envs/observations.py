@@ -6,10 +6,11 @@ chooses terms, their order, scale and noise by name (never by index slices). Noi
 
 Two compositions are shipped (``conf/env/observations/``):
 
-- ``default`` (translation and heading invariant, 27 values + 6 previous actions = 33): base height 1,
-  base linear velocity 3 (body frame), base angular velocity 3 (body frame), projected gravity 3,
-  commands 3 (vx, vy, yaw rate), joint positions 6 (relative to the default pose), joint velocities 6,
-  foot contacts 2, previous action 6.
+- ``default`` (translation and heading invariant, 35 values): base height 1, base linear velocity 3 (body
+  frame), base angular velocity 3 (body frame), projected gravity 3, commands 3 (vx, vy, yaw rate), joint
+  positions 6 (relative to the default pose), joint velocities 6, foot contacts 2, gait clock 2 (sin, cos of
+  the phase), previous action 6. The clock gives a point-foot biped a stepping rhythm that does not depend on
+  exploration noise: without it, the deterministic (mean) policy tended to stand still and tip over.
 - ``paper`` (the paper's 33 + previous action = 39): base position 3 (world), base quaternion 4 (w, x, y, z),
   base linear velocity 3, base angular velocity 3, joint positions 6, joint velocities 6, commands 3, foot
   contacts 2, projected gravity 3, previous action 6. The world x-y position makes the policy depend on where
@@ -88,6 +89,10 @@ OBS_TERMS: dict[str, ObsTerm] = {
     "joint_vel": ObsTerm(lambda e: e.joint_vel, _nj, _joints),
     "foot_contact": ObsTerm(lambda e: e.foot_contact.float(), _const(2), _swap_feet),
     "last_action": ObsTerm(lambda e: e.actions, _nj, _joints),
+    # gait clock (sin, cos of 2πφ); the mirror shifts the phase by half a cycle (the other leg leads)
+    "gait_phase": ObsTerm(lambda e: torch.stack([torch.sin(2 * torch.pi * e.gait_phase),
+                                                 torch.cos(2 * torch.pi * e.gait_phase)], dim=1),
+                          _const(2), lambda e, x: -x),
     # privileged
     "friction": ObsTerm(lambda e: e.friction[:, None], _const(1), _same),
     "added_mass": ObsTerm(lambda e: e.added_mass[:, None], _const(1), _same),

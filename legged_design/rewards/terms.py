@@ -123,6 +123,16 @@ def single_stance(env: Any) -> torch.Tensor:
     return (one & moving).float() + (~moving & env.foot_contact.all(dim=1)).float()
 
 
+def phase_contact(env: Any) -> torch.Tensor:
+    """Fraction of feet whose contact matches the gait clock: the left foot is in stance in the first half of
+    the cycle, the right foot in the second; both feet while the command is zero."""
+    left_stance = torch.sin(2 * torch.pi * env.gait_phase) >= 0
+    expected = torch.stack([left_stance, ~left_stance], dim=1)
+    moving = (torch.norm(env.commands[:, :2], dim=1) > 0.1) | (env.commands[:, 2].abs() > 0.1)
+    expected = torch.where(moving[:, None], expected, torch.ones_like(expected))
+    return (env.foot_contact == expected).float().mean(dim=1)
+
+
 def feet_contact_forces(env: Any) -> torch.Tensor:
     """Σ_feet contact force above ``max_contact_force``."""
     force = torch.norm(env.foot_force, dim=-1)
@@ -190,7 +200,7 @@ REWARD_TERMS: dict[str, RewardFn] = {
     for f in (
         tracking_lin_vel, tracking_ang_vel, lin_vel_z, ang_vel_xy, orientation, base_height, torques,
         torque_sum, power, dof_vel, dof_acc, action_rate, dof_pos_limits, torque_limits, collision,
-        termination, feet_air_time, single_stance, feet_contact_forces, feet_slip, stand_still, symmetry,
+        termination, feet_air_time, single_stance, phase_contact, feet_contact_forces, feet_slip, stand_still, symmetry,
         orientation_kernel, base_height_kernel, joint_regularization,
     )
 }

@@ -1,4 +1,5 @@
-# Translation- and heading-invariant policy input: 27 values + previous action 6 = 33 (envs/observations.py).
+# Translation- and heading-invariant policy input: 27 values + gait clock 2 + previous action 6 = 35
+# (envs/observations.py).
 policy:
   base_height: {scale: 1.0, noise: 0.01}
   base_lin_vel: {scale: 2.0, noise: 0.1}
@@ -8,6 +9,7 @@ policy:
   joint_pos: {scale: 1.0, noise: 0.01}
   joint_vel: {scale: 0.05, noise: 1.5}
   foot_contact: {scale: 1.0, noise: 0.0}
+  gait_phase: {scale: 1.0, noise: 0.0}
   last_action: {scale: 1.0, noise: 0.0}
 critic_extra:
   friction: {scale: 1.0}
