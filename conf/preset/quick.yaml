@@ -1,8 +1,22 @@
 # @package _global_
-# Sized for a 2-core CPU.
+# Sized for a 2-core CPU: the whole pipeline in well under 90 minutes.
 preset: quick
 env:
   num_envs: 1024
 train:
   max_iterations: 300
   num_steps_per_env: 24
+rollout:
+  num_envs: 50
+  duration_s: 10.0
+design:
+  bo: {budget: 30, num_initial: 10, warmup_steps: 256, num_samples: 128, thinning: 16}
+retrain:
+  max_iterations: 300
+  seeds: [0]
+velocity:
+  num_envs: 20
+  v_step: 0.2
+  v_max: 3.0
+cot:
+  num_envs: 30
