@@ -10,7 +10,7 @@ PY := $(VENV)/bin/python
 RUN := $(PY) -m legged_design
 OVR := name=$(NAME) preset=$(PRESET) $(ARGS)
 
-.PHONY: help install test test-all lint bench bench-env bench-objective train play eval-walk tensorboard \
+.PHONY: help install test test-all lint bench bench-env bench-objective compare-rewards train play eval-walk tensorboard \
         rollout optimize compare-optimizers retrain velocity cot closed-loop report report-check pipeline clean-runs
 
 help:  ## list the targets
@@ -40,6 +40,9 @@ bench-env: $(PY)  ## env vs raw batched MuJoCo vs naive loop -> runs/bench/env.j
 
 bench-objective: $(PY)  ## batched design objective throughput (theta/s)
 	$(PY) benchmarks/bench_objective.py
+
+compare-rewards: $(PY)  ## PBRS vs baseline rewards, 3 seeds each -> runs/rewards_compare/rewards/
+	$(PY) benchmarks/compare_rewards.py $(ARGS)
 
 train: $(PY)  ## stage 1: train a policy -> runs/$(NAME)/train/
 	$(RUN).train $(OVR)

@@ -5,6 +5,7 @@ sim_dt: 0.005
 decimation: 2
 episode_length_s: 20.0
 gait_frequency: 1.5
+curriculum_interval: 250
 commands:
   resampling_time_s: 5.0
   heading_command: false
@@ -32,8 +33,8 @@ terminations:
 domain_rand:
   randomize_friction: true
   friction_range: [0.5, 1.25]
-  added_mass_range: [0.0, 0.0]
-  added_mass_curriculum: false
+  added_mass_range: [0.0, 3.0]   # kg on the base, per episode; the upper end grows with the curriculum
+  added_mass_curriculum: true
   added_mass_start: 0.0
   added_mass_step: 0.25
   push_robots: true

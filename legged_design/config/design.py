@@ -84,6 +84,8 @@ class BOConfig:
     num_samples: int = 128  # NUTS samples kept before thinning (BoTorch recommends >= 128)
     thinning: int = 16  # keep every n-th NUTS sample: num_samples / thinning GP hyperparameter sets
     max_tree_depth: int = 6  # NUTS maximum tree depth
+    jax_clear_every: int = 8  # call jax.clear_caches() after every n-th SAAS fit (0: never); each fit leaves
+    #                           ~230 MB and ~1000 memory maps of compiled code behind (bo.fit_surrogate)
     num_restarts: int = 10  # L-BFGS-B restarts of the acquisition optimiser
     raw_samples: int = 512  # Sobol points scored to pick the restarts
     noise_variance_rel: float | None = 1e-5  # fixed noise variance relative to Var(y); None: infer noise
@@ -193,6 +195,8 @@ def validate_bo_config(bo: Any, prefix: str = "bo") -> None:
             f"{prefix}.budget = {n} is smaller than {prefix}.num_initial = {p}; raise the budget or shrink the "
             "initial design"
         )
+    if int(_get(bo, "jax_clear_every")) < 0:
+        raise DesignConfigError(f"{prefix}.jax_clear_every must be >= 0 (0 never clears)")
     for name in ("q", "warmup_steps", "num_samples", "thinning", "max_tree_depth", "num_restarts",
                  "raw_samples", "eval_batch_size"):
         if int(_get(bo, name)) < 1:

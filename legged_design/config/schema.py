@@ -112,6 +112,9 @@ class EnvConfig:
     decimation: int = 2
     """Physics substeps per policy step (0.005 s × 2 → 100 Hz policy, as in the paper)."""
     episode_length_s: float = 20.0
+    curriculum_interval: int = 250
+    """Policy steps between curriculum updates, judged on the episodes finished meanwhile (0: once per
+    episode length, as legged_gym)."""
     gait_frequency: float = 1.5
     """Frequency of the gait clock [Hz] behind the ``gait_phase`` observation and ``phase_contact`` reward."""
     observations: ObservationsConfig = field(default_factory=ObservationsConfig)

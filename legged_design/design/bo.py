@@ -185,8 +185,18 @@ def transform_costs(costs: np.ndarray, log_transform: bool) -> np.ndarray:
     return -np.log(c - lo + s)
 
 
+_SAAS_FITS = 0  # SAAS fits in this process, for the periodic JAX cache clearing
+
+
 def fit_surrogate(X: torch.Tensor, Y: torch.Tensor, cfg: BOConfig, seed: int) -> Any:
-    """Fit the configured surrogate on unit-cube inputs ``X (n, 6)`` and outcomes ``Y (n, 1)`` (maximised)."""
+    """Fit the configured surrogate on unit-cube inputs ``X (n, 6)`` and outcomes ``Y (n, 1)`` (maximised).
+
+    Every NUTS fit traces a fresh model closure, and JAX keeps the compiled executables: measured here, about
+    230 MB of resident memory and 1000 memory maps per fit, so a long run dies after ~60 fits at the kernel's
+    65530 maps ("LLVM ERROR: Unable to allocate section memory"). ``jax.clear_caches()`` after every
+    ``cfg.jax_clear_every``-th fit bounds this; a fit right after a clear pays ~5 s of recompilation.
+    """
+    global _SAAS_FITS
     from botorch.models.transforms.outcome import Standardize
 
     Yvar = None
@@ -210,6 +220,12 @@ def fit_surrogate(X: torch.Tensor, Y: torch.Tensor, cfg: BOConfig, seed: int) ->
             disable_progbar=True,
             seed=seed,
         )
+        _SAAS_FITS += 1
+        every = int(getattr(cfg, "jax_clear_every", 0))
+        if every > 0 and _SAAS_FITS % every == 0:
+            import jax
+
+            jax.clear_caches()
         return model
     if cfg.model == "gp":
         from botorch.fit import fit_gpytorch_mll

@@ -224,6 +224,9 @@ class LeggedEnv(VecEnv):
             self.reset_idx(reset_ids)
         if len(diverged):
             extras["log"]["Sim/diverged"] = float(len(diverged))
+        interval = int(self.cfg.env.curriculum_interval) or self.max_episode_length
+        if self.common_step_counter % interval == 0 and self._finished_tracking:
+            self._update_curricula()
         self.last_actions = actions
         self.last_joint_vel = self.joint_vel.clone()
         self._obs = self._compute_observations()
@@ -378,8 +381,6 @@ class LeggedEnv(VecEnv):
         if "tracking_lin_vel" in self.reward_manager.scales and len(full):
             self._finished_tracking.append(log["rew_tracking_lin_vel"])
             self._finished_falls.append(log["Episode_Termination/fall"])
-        if self.common_step_counter % self.max_episode_length == 0 and self._finished_tracking:
-            self._update_curricula()
         log["Curriculum/max_lin_vel_x"] = self.commands_gen.lin_vel_x[1]
         log["Curriculum/max_added_mass"] = self.added_mass_hi
         self._metric_logs.append((log, len(ids)))
