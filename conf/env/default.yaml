@@ -16,7 +16,7 @@ commands:
     heading: [-3.14159, 3.14159]
   standing_fraction: 0.05
   small_command_threshold: 0.1
-  curriculum: true
+  curriculum: false    # the base policy learns a fixed range; retraining turns it on to push v_x up
   curriculum_threshold: 0.8
   curriculum_step: 0.25
   max_lin_vel_x: 1.5

@@ -4,7 +4,7 @@ preset: quick
 env:
   num_envs: 1024
 train:
-  max_iterations: 300
+  max_iterations: 450   # walking by ~200, then the added-mass curriculum grows towards 3 kg
   num_steps_per_env: 24
 rollout:
   num_envs: 50
@@ -12,7 +12,7 @@ rollout:
 design:
   bo: {budget: 30, num_initial: 10, warmup_steps: 256, num_samples: 128, thinning: 16}
 retrain:
-  max_iterations: 300
+  max_iterations: 450   # from scratch, with the added mass and the forward-velocity curriculum
   seeds: [0]
 velocity:
   num_envs: 20
