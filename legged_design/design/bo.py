@@ -55,6 +55,7 @@ from legged_design.design.params import (
     theta_physical_to_paper,
     theta_to_dict,
 )
+from legged_design.jsonio import to_builtin, write_json
 
 HISTORY_FILE = "history.jsonl"
 THETA_FILE = "theta.json"
@@ -126,25 +127,13 @@ def read_history(path: str | Path, repair: bool = True) -> list[dict[str, Any]]:
 def append_history(path: str | Path, record: Mapping[str, Any]) -> None:
     """Append one JSON record and force it to disk."""
     with open(path, "a", encoding="utf-8") as f:
-        f.write(json.dumps(dict(record), default=_json_default) + "\n")
+        f.write(json.dumps(dict(record), default=to_builtin) + "\n")
         f.flush()
         os.fsync(f.fileno())
 
 
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray | torch.Tensor):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
-
-
 def _write_json(path: Path, obj: Mapping[str, Any]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(dict(obj), indent=2, default=_json_default) + "\n")
-    tmp.replace(path)
+    write_json(path, dict(obj))
 
 
 # ---------------------------------------------------------------------------------------------- design pieces

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from legged_design.design.params import JOINT_NAMES, NUM_JOINTS, theta_to_joint
+from legged_design.jsonio import to_builtin
 
 REQUIRED_FIELDS: tuple[str, ...] = ("q", "qd", "tau", "dt", "joint_names", "added_mass")
 #: Optional per-sample channels and their trailing width.
@@ -153,7 +154,7 @@ def write_sidecar(npz_path: str | Path, meta: Mapping[str, Any]) -> Path:
     path = sidecar_path(npz_path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(dict(meta), indent=2, sort_keys=True, default=_json_default) + "\n")
+    tmp.write_text(json.dumps(dict(meta), indent=2, sort_keys=True, default=to_builtin) + "\n")
     tmp.replace(path)
     return path
 
@@ -167,16 +168,6 @@ def read_sidecar(npz_path: str | Path) -> dict[str, Any] | None:
         return json.loads(path.read_text())
     except json.JSONDecodeError as err:
         raise RolloutFormatError(f"sidecar {path} is not valid JSON ({err.msg} at line {err.lineno})") from None
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
 def _scalar(arrays: Mapping[str, Any], name: str) -> float:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import random
 import sys
@@ -13,9 +12,10 @@ from typing import Any
 import hydra
 import numpy as np
 import torch
-from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 from legged_design.config import CONF_DIR
+from legged_design.jsonio import write_json  # noqa: F401 - re-exported for the stages
 
 
 def stage_main(func: Callable[[DictConfig], Any]) -> Callable[[], Any]:
@@ -53,26 +53,6 @@ def run_dir(cfg: Any) -> Path:
     path = Path(str(cfg.run_dir))
     path.mkdir(parents=True, exist_ok=True)
     return path
-
-
-def write_json(path: Path, data: Any) -> None:
-    """Write JSON atomically (a killed stage never leaves a half-written result)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=_to_builtin))
-    tmp.replace(path)
-
-
-def _to_builtin(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    if isinstance(obj, DictConfig | ListConfig):
-        return OmegaConf.to_container(obj, resolve=True)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
 def save_config(cfg: DictConfig, path: Path) -> None:
