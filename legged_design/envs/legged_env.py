@@ -24,6 +24,7 @@ from typing import Any
 import mujoco
 import numpy as np
 import torch
+from omegaconf import DictConfig, OmegaConf
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
@@ -34,6 +35,14 @@ from legged_design.envs.quaternion import from_yaw, rotate_inverse
 from legged_design.rewards.manager import RewardManager
 from legged_design.robots.description import RobotDescription, load_robot
 from legged_design.sim.batch_sim import BatchSim
+
+
+def _plain(node: Any) -> Any:
+    """A structured OmegaConf node as its dataclass; anything else unchanged."""
+    if isinstance(node, DictConfig):
+        return OmegaConf.to_object(node)
+    return node
+
 
 #: Called after every physics substep when set: (q_start, qd_start, motor_torque, spring_torque), each (N, nj)
 #: numpy arrays; q/qd at the start of the substep, the torques applied during it.
@@ -52,7 +61,9 @@ class LeggedEnv(VecEnv):
 
     def __init__(self, cfg: Any, num_envs: int | None = None, device: str = "cpu") -> None:
         self.cfg = cfg
-        env_cfg = cfg.env
+        # plain dataclass copies for the per-step reads (an OmegaConf attribute read costs microseconds)
+        env_cfg = _plain(cfg.env)
+        self.env_cfg = env_cfg
         self.device = torch.device(device)
         self.num_envs = int(num_envs if num_envs is not None else env_cfg.num_envs)
         self.robot: RobotDescription = load_robot(cfg.robot.name)
@@ -135,7 +146,7 @@ class LeggedEnv(VecEnv):
         self._metric_logs: list[tuple[dict[str, float], int]] = []
         self._finished_falls: list[float] = []
 
-        self.reward_cfg = cfg.rewards
+        self.reward_cfg = _plain(cfg.rewards)
         self.reward_manager = RewardManager(
             dict(cfg.rewards.scales), dict(cfg.rewards.potentials), self.dt, n,
             float(cfg.rewards.pbrs_gamma), bool(cfg.rewards.only_positive_rewards),
@@ -206,7 +217,7 @@ class LeggedEnv(VecEnv):
         self._refresh_state()
         self._update_feet()
         self.commands_gen.step(self.episode_length_buf, self.base_quat)
-        if self.cfg.env.domain_rand.push_robots and self.common_step_counter % self.push_interval == 0:
+        if self.env_cfg.domain_rand.push_robots and self.common_step_counter % self.push_interval == 0:
             self._push()
 
         self._check_terminations(diverged)
@@ -224,7 +235,7 @@ class LeggedEnv(VecEnv):
             self.reset_idx(reset_ids)
         if len(diverged):
             extras["log"]["Sim/diverged"] = float(len(diverged))
-        interval = int(self.cfg.env.curriculum_interval) or self.max_episode_length
+        interval = int(self.env_cfg.curriculum_interval) or self.max_episode_length
         if self.common_step_counter % interval == 0 and self._finished_tracking:
             self._update_curricula()
         self.last_actions = actions
@@ -295,12 +306,12 @@ class LeggedEnv(VecEnv):
         self.feet_air_time += self.dt
 
     def _push(self) -> None:
-        v = self.cfg.env.domain_rand.max_push_vel_xy
+        v = self.env_cfg.domain_rand.max_push_vel_xy
         push = (2.0 * torch.rand(self.num_envs, 2, generator=self.gen) - 1.0) * v
         self.sim.qvel[:, self.base_qvel : self.base_qvel + 2] = push.double().numpy()
 
     def _check_terminations(self, diverged: np.ndarray) -> None:
-        t = self.cfg.env.terminations
+        t = self.env_cfg.terminations
         term = torch.zeros(self.num_envs, dtype=torch.bool)
         if t.contact:
             term |= self.termination_contact
@@ -318,7 +329,7 @@ class LeggedEnv(VecEnv):
         """Reset environments ``ids``: pose, velocity, friction, added mass, command, buffers."""
         if len(ids) == 0:
             return
-        n, init, dr = len(ids), self.cfg.env.init, self.cfg.env.domain_rand
+        n, init, dr = len(ids), self.env_cfg.init, self.env_cfg.domain_rand
         np_ids = ids.numpy()
         model = self.sim.model
         joint_pos = self.default_joint_pos + (2 * torch.rand(n, self.num_actions, generator=self.gen) - 1) \
@@ -412,15 +423,16 @@ class LeggedEnv(VecEnv):
         self._finished_falls.clear()
         max_tracking = self.reward_manager.scales["tracking_lin_vel"] / self.dt  # per second
         self.commands_gen.update_curriculum(tracking, max_tracking)
-        dr = self.cfg.env.domain_rand
-        good = tracking > self.cfg.env.commands.curriculum_threshold * max_tracking and falls < 0.1
+        dr = self.env_cfg.domain_rand
+        good = tracking > self.env_cfg.commands.curriculum_threshold * max_tracking and falls < 0.1
         if dr.added_mass_curriculum and good:
             self.added_mass_hi = min(self.added_mass_hi + dr.added_mass_step, float(dr.added_mass_range[1]))
 
     # ================================================================== observations
     def _compute_observations(self) -> TensorDict:
-        policy = self.obs_policy.compute(self)
-        critic = self.obs_critic.compute(self)
+        cache: dict[str, torch.Tensor] = {}
+        policy = self.obs_policy.compute(self, cache)
+        critic = self.obs_critic.compute(self, cache)
         return TensorDict({"policy": policy, "critic": critic}, batch_size=[self.num_envs], device=self.device)
 
     # ================================================================== design and evaluation controls

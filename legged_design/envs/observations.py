@@ -130,10 +130,16 @@ class ObservationGroup:
     def dim(self) -> int:
         return sum(self.dims)
 
-    def compute(self, env: LeggedEnv) -> torch.Tensor:
+    def compute(self, env: LeggedEnv, cache: dict[str, torch.Tensor] | None = None) -> torch.Tensor:
+        """The group's observation; ``cache`` shares raw term values between groups within one step."""
         parts = []
         for name, scale, noise in zip(self.names, self.scales, self.noises, strict=True):
-            x = OBS_TERMS[name].func(env)
+            if cache is None:
+                x = OBS_TERMS[name].func(env)
+            elif name in cache:
+                x = cache[name]
+            else:
+                x = cache[name] = OBS_TERMS[name].func(env)
             if noise > 0.0:
                 x = x + (2.0 * torch.rand_like(x) - 1.0) * noise
             parts.append(x * scale)
