@@ -28,6 +28,7 @@ from omegaconf import DictConfig, OmegaConf
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
+from legged_design.config.schema import EnvConfig, RewardsConfig
 from legged_design.control import ControlError, ControlLaw, check_spring, make_control_law
 from legged_design.envs.commands import CommandGenerator
 from legged_design.envs.observations import ObservationGroup
@@ -37,10 +38,11 @@ from legged_design.robots.description import RobotDescription, load_robot
 from legged_design.sim.batch_sim import BatchSim
 
 
-def _plain(node: Any) -> Any:
-    """A structured OmegaConf node as its dataclass; anything else unchanged."""
+def _plain(node: Any, schema: type) -> Any:
+    """An OmegaConf node as an instance of its schema dataclass (a saved, untyped ``config.yaml`` is validated
+    against ``schema`` on the way); anything else unchanged."""
     if isinstance(node, DictConfig):
-        return OmegaConf.to_object(node)
+        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(schema), node))
     return node
 
 
@@ -62,7 +64,7 @@ class LeggedEnv(VecEnv):
     def __init__(self, cfg: Any, num_envs: int | None = None, device: str = "cpu") -> None:
         self.cfg = cfg
         # plain dataclass copies for the per-step reads (an OmegaConf attribute read costs microseconds)
-        env_cfg = _plain(cfg.env)
+        env_cfg = _plain(cfg.env, EnvConfig)
         self.env_cfg = env_cfg
         self.device = torch.device(device)
         self.num_envs = int(num_envs if num_envs is not None else env_cfg.num_envs)
@@ -146,7 +148,7 @@ class LeggedEnv(VecEnv):
         self._metric_logs: list[tuple[dict[str, float], int]] = []
         self._finished_falls: list[float] = []
 
-        self.reward_cfg = _plain(cfg.rewards)
+        self.reward_cfg = _plain(cfg.rewards, RewardsConfig)
         self.reward_manager = RewardManager(
             dict(cfg.rewards.scales), dict(cfg.rewards.potentials), self.dt, n,
             float(cfg.rewards.pbrs_gamma), bool(cfg.rewards.only_positive_rewards),
