@@ -6,7 +6,6 @@ import itertools
 
 import numpy as np
 import pytest
-import torch
 
 from legged_design.design.baselines import (
     CostMaps,
@@ -25,13 +24,7 @@ from legged_design.design.rollout_file import synthetic_rollout
 
 THETA_STAR = np.array([0.8, 1.2, 1.0, 0.2, 0.5, -0.8])
 
-
-@pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 @pytest.fixture(scope="module")

@@ -28,13 +28,7 @@ THETA_STAR = np.array([0.8, 1.2, 1.0, 0.2, 0.5, -0.8])
 #: A box around the synthetic gait (rest angles within about 0.6 rad of the swing) so that a small budget suffices.
 BOX = DesignBounds(np.array([0.0, 0.0, 0.0, -0.3, 0.0, -1.3]), np.array([2.0, 2.0, 2.0, 0.8, 1.0, -0.2]))
 
-
-@pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 @pytest.fixture(scope="module")

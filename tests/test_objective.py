@@ -30,6 +30,8 @@ from legged_design.design.rollout_file import (
 
 THETA_STAR = np.array([0.8, 1.2, 1.0, 0.2, 0.5, -0.8])
 
+pytestmark = pytest.mark.usefixtures("one_thread")
+
 
 @pytest.fixture(scope="module")
 def exact_rollout() -> Rollout:
@@ -40,14 +42,6 @@ def exact_rollout() -> Rollout:
 def noisy_rollout() -> Rollout:
     return synthetic_rollout(12, 3.0, 100.0, theta_star=THETA_STAR, residual=0.3, spike_fraction=0.01,
                              fall_fraction=0.25, seed=4)
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def _random_theta(n: int, seed: int = 0, bounds: DesignBounds | None = None) -> np.ndarray:

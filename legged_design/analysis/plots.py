@@ -15,6 +15,15 @@ from legged_design.analysis.evaluation import PolicyRun  # noqa: E402
 JOINT_LABELS = ("L hip roll", "L hip pitch", "L knee", "R hip roll", "R hip pitch", "R knee")
 
 
+def save_figure(fig: plt.Figure, path: Path) -> Path:
+    """Lay out, write (creating the directory) and close a figure."""
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def _band(ax, t: np.ndarray, x: np.ndarray, mask: np.ndarray, label: str, color: str) -> None:
     valid = np.where(mask, x, np.nan)
     with np.errstate(invalid="ignore"):
@@ -37,11 +46,7 @@ def plot_velocities(run: PolicyRun, path: Path, title: str) -> Path:
         ax.grid(alpha=0.3)
     axes[0].legend(loc="lower right")
     fig.suptitle(title)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_torques(run: PolicyRun, path: Path, title: str, torque_limit: float) -> Path:
@@ -59,11 +64,7 @@ def plot_torques(run: PolicyRun, path: Path, title: str, torque_limit: float) ->
     for ax in axes[:, 0]:
         ax.set_ylabel("τ [N·m]")
     fig.suptitle(title)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_training_curves(curves: dict[str, list[dict]], key: str, path: Path, ylabel: str,
@@ -85,8 +86,4 @@ def plot_training_curves(curves: dict[str, list[dict]], key: str, path: Path, yl
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -120,10 +120,7 @@ def evaluate_cot(cfg: DictConfig) -> dict[str, Any]:
 
 
 def plot_cot(summary: dict[str, Any], path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from legged_design.analysis.plots import plt, save_figure  # sets the headless backend first
 
     metrics = [m for m in METRICS if any(m in s for s in summary.values())]
     fig, axes = plt.subplots(1, len(metrics), figsize=(5.2 * len(metrics), 4), squeeze=False)
@@ -141,11 +138,7 @@ def plot_cot(summary: dict[str, Any], path: Path) -> Path:
         ax.set_ylabel(metric.replace("_", " ").replace("cot", "COT"))
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 @stage_main

@@ -124,12 +124,7 @@ def _mass_summary(tau: np.ndarray, valid: np.ndarray, fell: np.ndarray, motor_li
 
 def plot_torque_distributions(directory: Path, masses: list[float], motor_limit: float) -> Path:
     """Violin plots of the demanded torque per joint (columns) and added mass (colours)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from legged_design.analysis.plots import JOINT_LABELS
+    from legged_design.analysis.plots import JOINT_LABELS, plt, save_figure  # headless backend first
 
     fig, axes = plt.subplots(1, 6, figsize=(15, 3.8), sharey=True)
     colors = plt.cm.viridis(np.linspace(0.1, 0.9, len(masses)))
@@ -155,11 +150,7 @@ def plot_torque_distributions(directory: Path, masses: list[float], motor_limit:
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("demanded torque τ [N·m]")
     fig.suptitle("Torque the policy demands (recorded with a relaxed limit; dotted: the motors' 2.7 N·m)")
-    fig.tight_layout()
-    out = directory / "torque_distributions.png"
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return save_figure(fig, directory / "torque_distributions.png")
 
 
 @stage_main

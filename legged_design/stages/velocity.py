@@ -94,10 +94,7 @@ def evaluate_velocity(cfg: DictConfig) -> dict[str, Any]:
 
 
 def plot_velocity_curves(runs: dict[str, dict[str, Any]], path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from legged_design.analysis.plots import plt, save_figure  # sets the headless backend first
 
     masses = sorted({m for r in runs.values() for m in r["masses"]}, key=float)
     fig, axes = plt.subplots(1, len(masses), figsize=(5.5 * len(masses), 4.2), squeeze=False)
@@ -114,11 +111,7 @@ def plot_velocity_curves(runs: dict[str, dict[str, Any]], path: Path) -> Path:
         ax.set_ylabel("measured v_x [m/s]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 @stage_main
