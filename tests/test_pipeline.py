@@ -4,6 +4,10 @@ finished stages."""
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 from legged_design.stages.pipeline import run_pipeline
@@ -30,3 +34,44 @@ def test_pipeline_runs_every_stage_and_resumes(make_cfg):
     assert {row["added_mass"] for row in velocity["table"]} == {0.0, 3.0}
     page = (root / "report/index.html").read_text()
     assert "Table I" in page and "Maximum forward velocity" in page
+
+
+def test_pipeline_killed_mid_stage_resumes_without_redoing_finished_stages(tmp_path):
+    """SIGKILL the real ``python -m legged_design.pipeline`` process while it retrains, run it again: the finished
+    stages are skipped untouched, the killed stage resumes from its checkpoints, and the pipeline completes."""
+    root = tmp_path / "run"
+    cmd = [sys.executable, "-m", "legged_design.pipeline", "preset=tiny", f"run_dir={root}",
+           "design.masses=[3.0]", "rollout.masses=[0.0,3.0]", "retrain.design_mass=3.0",
+           "retrain.max_iterations=400", "retrain.variants=[pea]"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    retrain_dir = root / "retrain" / "pea_s0"
+    deadline = time.time() + 300
+    try:
+        while not (retrain_dir / "model_3.pt").is_file():
+            assert proc.poll() is None, "the pipeline ended before it could be killed mid-stage"
+            assert time.time() < deadline, "retraining did not start within 300 s"
+            time.sleep(0.05)
+    finally:
+        proc.kill()
+        proc.wait()
+    state = json.loads((root / "pipeline.json").read_text())["stages"]
+    assert {"train", "optimize"} <= set(state) and "retrain" not in state  # killed inside retrain
+    finished = {p: p.stat().st_mtime_ns for p in [*(root / "train").glob("model_*.pt"),
+                                                 *(root / "rollouts").glob("*.npz"),
+                                                 root / "design/mass_3/history.jsonl"]}
+    history_lines = (root / "design/mass_3/history.jsonl").read_text().splitlines()
+    first_checkpoint = (retrain_dir / "model_0.pt").stat().st_mtime_ns
+
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr[-2000:]
+    for stage in ("train", "eval-walk", "rollout", "optimize"):
+        assert f"[pipeline] {stage}: done before" in out.stdout
+    assert "[retrain/pea_s0] resuming from" in out.stdout
+    assert {p: p.stat().st_mtime_ns for p in finished} == finished
+    assert (root / "design/mass_3/history.jsonl").read_text().splitlines() == history_lines
+    assert (retrain_dir / "model_0.pt").stat().st_mtime_ns == first_checkpoint
+    progress = [json.loads(line)["iteration"] for line in (retrain_dir / "progress.jsonl").read_text().splitlines()]
+    assert progress == list(range(400))  # no iteration lost or logged twice
+    state = json.loads((root / "pipeline.json").read_text())["stages"]
+    assert all(state[s]["done"] for s in ("retrain", "velocity", "cot", "closed-loop", "report"))

@@ -45,3 +45,16 @@ def test_play_evaluates_and_exports_matching_onnx(make_cfg):
 def test_play_without_checkpoint_names_the_fix(make_cfg):
     with pytest.raises(CheckpointError, match=r"no checkpoint .* run `make train`"):
         evaluate_walking(make_cfg())
+
+
+def test_resume_skips_a_checkpoint_cut_short_by_a_kill(make_cfg):
+    cfg = make_cfg("train.max_iterations=2")
+    run_training(cfg)
+    train_dir = cfg.run_dir + "/train"
+    last = checkpoints(train_dir)[-1]
+    last.write_bytes(last.read_bytes()[:100])  # what a kill in the middle of torch.save leaves
+    cfg.train.max_iterations = 3
+    run_training(cfg)
+    assert [p.name for p in checkpoints(train_dir)] == ["model_0.pt", "model_1.pt", "model_2.pt"]
+    progress = [json.loads(line)["iteration"] for line in open(f"{train_dir}/progress.jsonl")]
+    assert progress == [0, 1, 2]

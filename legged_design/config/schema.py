@@ -76,6 +76,8 @@ class InitConfig:
     base_ang_vel: float = 0.1
     spawn_clearance: float = 0.002
     """Gap between the lowest foot and the floor at spawn [m]."""
+    random_gait_phase: bool = True
+    """Start the gait clock at a random phase (True) or at phase 0 on every reset (False)."""
 
 
 @dataclass

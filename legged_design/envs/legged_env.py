@@ -359,7 +359,7 @@ class LeggedEnv(VecEnv):
         self.last_actions[ids] = 0.0
         self.feet_air_time[ids] = 0.0
         self.last_contacts[ids] = False
-        self.gait_phase[ids] = torch.rand(n, generator=self.gen)
+        self.gait_phase[ids] = torch.rand(n, generator=self.gen) if init.random_gait_phase else 0.0
         self.episode_length_buf[ids] = 0
         self.commands_gen.resample(ids)
         if hasattr(self, "joint_pos"):

@@ -9,6 +9,7 @@ checkpoint (weights, optimiser, iteration and curricula) and finishes the remain
 from __future__ import annotations
 
 import json
+import pickle
 import statistics
 import time
 from pathlib import Path
@@ -19,7 +20,7 @@ from omegaconf import DictConfig
 from rsl_rl.runners import OnPolicyRunner
 
 from legged_design.envs.legged_env import LeggedEnv
-from legged_design.rl import CheckpointError, last_checkpoint, runner_config
+from legged_design.rl import CheckpointError, checkpoints, last_checkpoint, runner_config
 from legged_design.stages.common import (
     run_dir,
     save_config,
@@ -42,13 +43,13 @@ def run_training(cfg: DictConfig, stage: str = "train") -> dict[str, Any]:
     runner = OnPolicyRunner(env, runner_config(cfg.train), log_dir=str(log_dir), device="cpu")
 
     done_iterations = 0
-    resume_from = last_checkpoint(log_dir) if cfg.train.resume else None
+    resume_from = _load_last_good_checkpoint(runner, log_dir, stage) if cfg.train.resume else None
     if resume_from is not None:
-        runner.load(str(resume_from))
         done_iterations = int(runner.current_learning_iteration) + 1
         curriculum = log_dir / "curriculum.json"
         if curriculum.is_file():
             env.load_curriculum_state(json.loads(curriculum.read_text()))
+        _truncate_progress(log_dir / "progress.jsonl", done_iterations)
         print(f"[{stage}] resuming from {resume_from} (iteration {done_iterations})")
     elif cfg.train.init_checkpoint:
         init = Path(str(cfg.train.init_checkpoint))
@@ -106,6 +107,34 @@ def run_training(cfg: DictConfig, stage: str = "train") -> dict[str, Any]:
     print(f"[{stage}] done: {summary['iterations']} iterations, {summary['env_steps']} env steps, "
           f"{wall:.0f} s")
     return summary
+
+
+def _load_last_good_checkpoint(runner: OnPolicyRunner, log_dir: Path, stage: str) -> Path | None:
+    """Load the newest readable checkpoint into ``runner``. A file cut short by a kill during saving is renamed
+    ``*.pt.corrupt`` (kept for inspection) and the one before it is used."""
+    for path in reversed(checkpoints(log_dir)):
+        try:
+            runner.load(str(path))
+            return path
+        except (RuntimeError, EOFError, OSError, pickle.UnpicklingError) as err:
+            bad = path.with_suffix(".pt.corrupt")
+            path.rename(bad)
+            print(f"[{stage}] checkpoint {path.name} is unreadable ({type(err).__name__}); moved to {bad.name}")
+    return None
+
+
+def _truncate_progress(path: Path, iterations: int) -> None:
+    """Drop the records of iterations after the checkpoint a run resumes from: they are trained again."""
+    if not path.is_file():
+        return
+    keep = []
+    for line in path.read_text().splitlines():
+        try:
+            if int(json.loads(line)["iteration"]) < iterations:
+                keep.append(line)
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+            continue
+    path.write_text("".join(f"{line}\n" for line in keep))
 
 
 def _previous_wall_time(summary_path: Path) -> float:
