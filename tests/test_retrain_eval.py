@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,7 +13,9 @@ from legged_design.analysis.energy import EnergyMeter, cost_of_transport
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.envs.springs import SpringFileError
 from legged_design.robots.description import load_robot
+from legged_design.stages.optimize import run_optimize
 from legged_design.stages.retrain import run_retraining, variant_config
+from legged_design.stages.train import run_training
 from legged_design.stages.velocity import evaluate_velocity
 
 THETA = {"hip_roll": {"stiffness": 0.3, "rest_angle": 0.1, "k_paper": -0.3},
@@ -95,3 +98,20 @@ def test_energy_meter_integrates_motor_work_exactly(make_cfg):
     np.testing.assert_allclose(meter.work, (taus * np.diff(qs, axis=0)).sum(axis=(0, 2)), rtol=1e-10)
     assert (meter.positive_work >= meter.work - 1e-12).all()
     assert np.isnan(cost_of_transport(np.ones(1), np.ones(1), np.zeros(1)))[0]
+
+
+def test_optimize_on_the_closed_loop_objective(make_cfg):
+    """BO whose every evaluation is a batched simulation of the trained policy with the candidate springs."""
+    cfg = make_cfg("design.closed_loop.enabled=true", "design.added_mass=3.0", "design.closed_loop.robots=2",
+                   "design.closed_loop.candidates=2", "design.closed_loop.duration_s=0.3",
+                   "design.closed_loop.settle_s=0.1", "design.bo.budget=5", "design.bo.num_initial=4")
+    run_training(cfg)
+    out = run_optimize(cfg)
+    theta_file = Path(out["3.0"])
+    assert theta_file.parent.name == "mass_3_closed_loop"
+    doc = json.loads(theta_file.read_text())
+    assert doc["evaluations"] == 5 and doc["objective"]["objective"] == "closed_loop"
+    history = [json.loads(line) for line in (theta_file.parent / "history.jsonl").read_text().splitlines()]
+    assert len(history) == 5
+    assert all(0.0 <= h["parts"]["fall_rate"] <= 1.0 and h["cost"] > 0 for h in history)
+    assert not (Path(cfg.run_dir) / "design" / "table1.md").exists()  # replay outputs untouched

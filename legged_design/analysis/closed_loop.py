@@ -52,12 +52,16 @@ class ClosedLoopObjective:
         duration_s, settle_s: measured window and settling time.
         command: the walking command.
         torque_limit: motor limit while measuring (relaxed, as the roll-outs are recorded).
+        fall_penalty: added to J per unit fall rate. J only covers the samples before a fall, so without it a
+            design that makes robots fall early could look cheap.
     """
 
     def __init__(self, train_cfg: DictConfig, checkpoint: str | Path, objective: ObjectiveConfig, added_mass: float,
                  robots: int = 16, candidates: int = 8, duration_s: float = 5.0, settle_s: float = 1.0,
-                 command: tuple[float, float, float] = (0.5, 0.0, 0.0), torque_limit: float = 10.0) -> None:
+                 command: tuple[float, float, float] = (0.5, 0.0, 0.0), torque_limit: float = 10.0,
+                 fall_penalty: float = 0.0) -> None:
         self.objective = objective
+        self.fall_penalty = float(fall_penalty)
         self.added_mass = float(added_mass)
         self.robots, self.candidates = int(robots), int(candidates)
         self.duration_s, self.settle_s = float(duration_s), float(settle_s)
@@ -68,6 +72,12 @@ class ClosedLoopObjective:
         _, self.policy = load_policy(self.env, cfg.train, checkpoint)
         self.n_evaluations = 0
         self.last_parts: list[dict[str, float]] = []
+
+    def parts(self, theta: torch.Tensor | np.ndarray) -> dict[str, np.ndarray]:
+        """Costs and their parts per design (``cost``, ``cost_walking``, ``robust_max``, ``energy``,
+        ``fall_rate``): what :func:`~legged_design.design.bo.run_bo` stores in its history."""
+        self(theta)
+        return {k: np.array([p[k] for p in self.last_parts], dtype=np.float64) for k in self.last_parts[0]}
 
     def __call__(self, theta: torch.Tensor | np.ndarray) -> torch.Tensor:
         theta = np.atleast_2d(np.asarray(theta, dtype=np.float64))
@@ -82,13 +92,17 @@ class ClosedLoopObjective:
         return torch.tensor(costs, dtype=torch.float64)
 
     def _evaluate(self, thetas: np.ndarray) -> list[dict[str, float]]:
+        """One batched run for up to ``candidates`` designs. Spare robot groups (fewer designs than groups, e.g.
+        a q = 1 BO step) repeat the designs round-robin, so every robot measures something."""
         env, r = self.env, self.robots
+        owner = np.arange(self.candidates) % len(thetas)  # design of each robot group
+        robot_owner = np.repeat(owner, r)
         K = np.zeros((env.num_envs, 6))
         q0 = np.zeros((env.num_envs, 6))
         for i, th in enumerate(thetas):
             k, q = theta_to_joint(th)
-            K[i * r : (i + 1) * r] = k
-            q0[i * r : (i + 1) * r] = q
+            K[robot_owner == i] = k
+            q0[robot_owner == i] = q
         env.set_spring(K, q0)
         run = run_policy(env, self.policy, self.command, self.added_mass, self.duration_s, self.settle_s,
                          record_substeps=True)
@@ -97,7 +111,7 @@ class ClosedLoopObjective:
         valid = np.repeat(run.alive, repeat, axis=0)
         out = []
         for i in range(len(thetas)):
-            sel = slice(i * r, (i + 1) * r)
+            sel = robot_owner == i
             rollout = Rollout(
                 q=np.swapaxes(s["q"][:, sel], 0, 1), qd=np.swapaxes(s["qd"][:, sel], 0, 1),
                 tau=np.swapaxes(s["tau"][:, sel], 0, 1), dt=float(s["dt_substep"]), added_mass=self.added_mass,
@@ -105,8 +119,10 @@ class ClosedLoopObjective:
             )
             # the recorded torque is the motor's own: evaluate J with no further spring
             cost = reference_cost(rollout, np.zeros(6), self.objective)
-            out.append({"cost": cost["cost"], "robust_max": cost["robust_max"], "energy": cost["energy"],
-                        "fall_rate": float(run.fell[sel].mean())})
+            fall_rate = float(run.fell[sel].mean())
+            out.append({"cost": cost["cost"] + self.fall_penalty * fall_rate, "cost_walking": cost["cost"],
+                        "robust_max": cost["robust_max"], "energy": cost["energy"], "fall_rate": fall_rate,
+                        "robots": int(sel.sum())})
         return out
 
 

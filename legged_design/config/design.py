@@ -100,6 +100,18 @@ class BOConfig:
 
 
 @dataclass
+class ClosedLoopConfig:
+    """J measured in simulation with the candidate springs on the trained policy (analysis/closed_loop.py)."""
+
+    enabled: bool = False  # optimise the closed-loop J instead of the replay J; writes design/mass_<m>_closed_loop/
+    robots: int = 16  # robots per candidate design
+    candidates: int = 4  # candidate designs simulated together in one batch
+    duration_s: float = 5.0  # measured window per candidate [s]
+    settle_s: float = 1.0  # settling time before measuring [s]
+    fall_penalty: float = 20.0  # added to J per unit fall rate (J covers only samples before a fall)
+
+
+@dataclass
 class DesignConfig:
     """Everything the design stage needs for one added base mass."""
 
@@ -112,6 +124,7 @@ class DesignConfig:
     dense_polish_starts: int = 4  # best Sobol points polished with bounded Nelder-Mead
     random_budget: int = 400  # evaluations of the uniform random-search baseline
     masses: list[float] = field(default_factory=lambda: [1.0, 2.0, 3.0])  # masses of the Table I equivalent
+    closed_loop: ClosedLoopConfig = field(default_factory=ClosedLoopConfig)  # the expensive objective option
 
 
 def _get(cfg: Any, name: str) -> Any:
@@ -229,3 +242,9 @@ def validate_design_config(cfg: Any) -> None:
         raise DesignConfigError("dense_polish_starts must be >= 0")
     if int(_get(cfg, "random_budget")) < 1:
         raise DesignConfigError("random_budget must be >= 1")
+    cl = _get(cfg, "closed_loop")
+    for name in ("robots", "candidates"):
+        if int(_get(cl, name)) < 1:
+            raise DesignConfigError(f"closed_loop.{name} = {_get(cl, name)} must be >= 1")
+    if _finite(_get(cl, "duration_s"), "closed_loop.duration_s") <= 0.0:
+        raise DesignConfigError("closed_loop.duration_s must be > 0 s")

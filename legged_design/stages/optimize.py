@@ -6,6 +6,11 @@ paper's Table I: 1, 2, 3 kg). Reads ``<run_dir>/rollouts/mass_<m>.npz``; writes 
 ``<run_dir>/design/table1.{csv,md}``. The top-level ``seed`` seeds the optimiser; seeds other than 0 write to
 ``design/mass_<m>_seed<s>/``, so ``-m design.added_mass=1,2,3 seed=0,1,2`` sweeps cleanly. A killed run
 resumes from its history.
+
+With ``design.closed_loop.enabled=true`` the cost is measured in closed loop instead: the trained policy
+(``train/``) walks with each candidate spring (control type S), ``closed_loop.robots`` robots per candidate and
+``closed_loop.candidates`` candidates per batched simulation, at the roll-out command and torque limit. Outputs go
+to ``design/mass_<m>_closed_loop/``; the replay designs and Table I are left alone.
 """
 
 from __future__ import annotations
@@ -15,9 +20,10 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from legged_design.config.design import DesignConfig
+from legged_design.config.design import DesignConfig, validate_design_config
 from legged_design.design.bo import build_table1, optimize_rollout
 from legged_design.design.rollout_file import rollout_path
+from legged_design.rl import resolve_checkpoint
 from legged_design.stages.common import run_dir, set_torch_threads, stage_main
 from legged_design.stages.retrain import design_dir
 
@@ -34,6 +40,8 @@ def run_optimize(cfg: DictConfig) -> dict[str, Any]:
     design.bo.seed = int(cfg.seed)
     masses = [float(design.added_mass)] if design.added_mass is not None else [float(m) for m in design.masses]
     results = {}
+    if design.closed_loop.enabled:
+        return {str(m): str(optimize_closed_loop(cfg, design, m)) for m in masses}
     for mass in masses:
         design.added_mass = mass
         out = design_out_dir(root, mass, int(cfg.seed))
@@ -48,6 +56,37 @@ def run_optimize(cfg: DictConfig) -> dict[str, Any]:
                                          stem="table1" if int(cfg.seed) == 0 else f"table1_seed{cfg.seed}")
         print(f"[optimize] Table I equivalent: {md_path}")
     return {str(m): str(p) for m, p in results.items()}
+
+
+def optimize_closed_loop(cfg: DictConfig, design: DesignConfig, mass: float) -> Path:
+    """BO of the closed-loop J at ``mass``; returns the ``theta.json`` path."""
+    from legged_design.analysis.closed_loop import ClosedLoopObjective, load_train_config
+    from legged_design.design.bo import run_bo
+    from legged_design.design.params import DesignBounds
+
+    validate_design_config(design)
+    root = run_dir(cfg)
+    train_dir = root / "train"
+    checkpoint = resolve_checkpoint("", train_dir, "train")
+    cl = design.closed_loop
+    objective = ClosedLoopObjective(load_train_config(train_dir), checkpoint, design.objective, mass,
+                                    robots=cl.robots, candidates=cl.candidates, duration_s=cl.duration_s,
+                                    settle_s=cl.settle_s, command=tuple(cfg.rollout.command),
+                                    torque_limit=float(cfg.rollout.torque_limit), fall_penalty=cl.fall_penalty)
+    out = design_out_dir(root, mass, int(cfg.seed))
+    out = out.with_name(f"{out.name}_closed_loop")
+    print(f"[optimize] closed loop, +{mass:g} kg -> {out}")
+    bo = design.bo
+    bo.eval_batch_size = max(int(bo.eval_batch_size), int(cl.candidates))  # fill the batched simulation
+    info = {"objective": "closed_loop", "policy": str(checkpoint), "robots_per_candidate": cl.robots,
+            "duration_s": cl.duration_s, "command": list(cfg.rollout.command),
+            "torque_limit": float(cfg.rollout.torque_limit), "energy_model": design.objective.energy_model,
+            "alpha": design.objective.alpha, "fall_penalty": cl.fall_penalty}
+    result = run_bo(objective, DesignBounds.from_config(design.bounds), bo, out, added_mass=mass,
+                    objective_info=info)
+    print(f"[optimize] closed loop +{mass:g} kg: best J = {result.cost:.4f} after {result.n_evaluations} "
+          f"evaluations ({objective.n_evaluations} simulated in this call)")
+    return out / "theta.json"
 
 
 @stage_main
