@@ -51,14 +51,14 @@ class ClosedLoopObjective:
         candidates: candidates simulated together (larger batches are split).
         duration_s, settle_s: measured window and settling time.
         command: the walking command.
-        torque_limit: motor limit while measuring (relaxed, as the roll-outs are recorded).
+        torque_limit: motor limit while measuring (as the roll-outs are recorded).
         fall_penalty: added to J per unit fall rate. J only covers the samples before a fall, so without it a
             design that makes robots fall early could look cheap.
     """
 
     def __init__(self, train_cfg: DictConfig, checkpoint: str | Path, objective: ObjectiveConfig, added_mass: float,
                  robots: int = 16, candidates: int = 8, duration_s: float = 5.0, settle_s: float = 1.0,
-                 command: tuple[float, float, float] = (0.5, 0.0, 0.0), torque_limit: float = 10.0,
+                 command: tuple[float, float, float] = (0.5, 0.0, 0.0), torque_limit: float = 2.7,
                  fall_penalty: float = 0.0) -> None:
         self.objective = objective
         self.fall_penalty = float(fall_penalty)

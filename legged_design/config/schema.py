@@ -247,9 +247,17 @@ class RolloutConfig:
     command: list[float] = field(default_factory=lambda: [0.5, 0.0, 0.0])
     record_every_substep: bool = True
     """Record at the physics rate (exact energy integrals) instead of the policy rate."""
-    torque_limit: float = 10.0
-    """Motor limit while recording: relaxed so that the recorded torque is what the task demands."""
+    torque_limit: float | None = None
+    """Motor limit while recording; None: the control's own limit, the one the policy was trained with. A
+    relaxed limit (e.g. 10 N·m) records the torque the policy asks for, but moves the policy off its training
+    distribution: the quick policy fell 74 % of the time at +1 kg with 10 N·m, 24 % with 2.7 N·m."""
     checkpoint: str = ""
+
+
+def recording_torque_limit(cfg: Any) -> float:
+    """The motor limit of roll-outs and closed-loop checks: ``rollout.torque_limit`` or the control's limit."""
+    limit = cfg.rollout.torque_limit
+    return float(cfg.control.torque_limit if limit is None else limit)
 
 
 @dataclass

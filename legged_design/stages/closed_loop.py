@@ -19,6 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from legged_design.analysis.closed_loop import closed_loop_check, load_train_config
 from legged_design.config.design import ObjectiveConfig
+from legged_design.config.schema import recording_torque_limit
 from legged_design.design.params import dict_to_theta
 from legged_design.rl import resolve_checkpoint
 from legged_design.stages.common import run_dir, set_torch_threads, stage_main, write_json
@@ -35,7 +36,7 @@ def check_designs(cfg: DictConfig) -> dict[str, Any]:
     mass = float(cfg.retrain.design_mass)
     kwargs = {"robots": int(cfg.velocity.num_envs), "duration_s": float(cfg.rollout.duration_s),
               "settle_s": float(cfg.rollout.settle_s), "command": tuple(cfg.rollout.command),
-              "torque_limit": float(cfg.rollout.torque_limit)}
+              "torque_limit": recording_torque_limit(cfg)}
     result: dict[str, Any] = {"design": str(path), "added_mass": mass, "theta": theta.tolist(),
                               "replay_prediction": {"cost": doc.get("cost"), "parts": doc.get("parts")}}
     train_dir = root / "train"

@@ -21,6 +21,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from legged_design.config.design import DesignConfig, validate_design_config
+from legged_design.config.schema import recording_torque_limit
 from legged_design.design.bo import build_table1, optimize_rollout
 from legged_design.design.rollout_file import rollout_path
 from legged_design.rl import resolve_checkpoint
@@ -72,7 +73,7 @@ def optimize_closed_loop(cfg: DictConfig, design: DesignConfig, mass: float) -> 
     objective = ClosedLoopObjective(load_train_config(train_dir), checkpoint, design.objective, mass,
                                     robots=cl.robots, candidates=cl.candidates, duration_s=cl.duration_s,
                                     settle_s=cl.settle_s, command=tuple(cfg.rollout.command),
-                                    torque_limit=float(cfg.rollout.torque_limit), fall_penalty=cl.fall_penalty)
+                                    torque_limit=recording_torque_limit(cfg), fall_penalty=cl.fall_penalty)
     out = design_out_dir(root, mass, int(cfg.seed))
     out = out.with_name(f"{out.name}_closed_loop")
     print(f"[optimize] closed loop, +{mass:g} kg -> {out}")
@@ -80,7 +81,7 @@ def optimize_closed_loop(cfg: DictConfig, design: DesignConfig, mass: float) -> 
     bo.eval_batch_size = max(int(bo.eval_batch_size), int(cl.candidates))  # fill the batched simulation
     info = {"objective": "closed_loop", "policy": str(checkpoint), "robots_per_candidate": cl.robots,
             "duration_s": cl.duration_s, "command": list(cfg.rollout.command),
-            "torque_limit": float(cfg.rollout.torque_limit), "energy_model": design.objective.energy_model,
+            "torque_limit": recording_torque_limit(cfg), "energy_model": design.objective.energy_model,
             "alpha": design.objective.alpha, "fall_penalty": cl.fall_penalty}
     result = run_bo(objective, DesignBounds.from_config(design.bounds), bo, out, added_mass=mass,
                     objective_info=info)

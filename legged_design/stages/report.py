@@ -171,11 +171,14 @@ def build_report(cfg: DictConfig) -> Path:
             row = [r["added_mass"]]
             for v in ("baseline", "pea"):
                 row += [r.get(v, {}).get("max_velocity_mean"), r.get(v, {}).get("ci95"), r.get(v, {}).get("seeds")]
-            rows.append(row + [r.get("gain_percent")])
-        doc.table(["mass [kg]", "baseline [m/s]", "± 95 %", "seeds", "PEA [m/s]", "± 95 %", "seeds", "gain %"],
-                  rows)
+            paired = r.get("gain_percent_paired", {})
+            rows.append(row + [r.get("gain_percent"), paired.get("mean"), paired.get("ci95")])
+        doc.table(["mass [kg]", "baseline [m/s]", "± 95 %", "seeds", "PEA [m/s]", "± 95 %", "seeds", "gain %",
+                   "paired gain %", "± 95 %"], rows)
         p = vel["paper"]
-        doc.p(f"Paper: {p['baseline_m_s']} → {p['pea_m_s']} m/s (+{p['gain_percent']} %), masses not stated.")
+        doc.p(f"Paper: {p['baseline_m_s']} → {p['pea_m_s']} m/s (+{p['gain_percent']} %), the baseline at no added "
+              "mass, the PEA policy's mass not stated; converged curriculum velocities after 10 000 iterations. "
+              "Ours: the sweep protocol above (95 % CI with Student t over seeds; paired: seed s against seed s).")
         doc.figure(root / "eval" / "velocity.png", "Measured vs commanded forward velocity")
     else:
         doc.missing("velocity protocol", "make velocity")

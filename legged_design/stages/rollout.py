@@ -1,9 +1,9 @@
 """Stage ``rollout``: record the trained policy (no springs) at each added base mass.
 
 For every mass in ``rollout.masses``, ``rollout.num_envs`` robots walk with ``rollout.command`` for
-``rollout.duration_s`` after ``rollout.settle_s``. The motor limit is relaxed to ``rollout.torque_limit``
-(default 10 N·m) while recording, so that the recorded torque is what the task demands rather than what a
-saturated 2.7 N·m motor could give; the fraction of samples above the real limit is reported.
+``rollout.duration_s`` after ``rollout.settle_s``, with the motor limit the policy was trained with (or
+``rollout.torque_limit``, e.g. relaxed to 10 N·m to record what the policy asks for); the fraction of samples at
+or above the real limit is reported.
 
 Writes ``<run_dir>/rollouts/mass_<m>.npz`` (format: :mod:`legged_design.design.rollout_file`) with a JSON
 sidecar (checkpoint, its SHA-256, configuration, seed), ``summary.json`` and ``torque_distributions.png``.
@@ -20,6 +20,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from legged_design.analysis.evaluation import PolicyRun, eval_config, run_policy, tracking_summary
+from legged_design.config.schema import recording_torque_limit
 from legged_design.design.rollout_file import (
     RolloutFormatError,
     load_rollout,
@@ -72,7 +73,8 @@ def record_rollouts(cfg: DictConfig) -> dict[str, Any]:
     seed_everything(int(cfg.seed))
     set_torch_threads(int(cfg.train.torch_threads))
     motor_limit = float(cfg.control.torque_limit)
-    env = LeggedEnv(eval_config(cfg, rc.num_envs, rc.duration_s + rc.settle_s, torque_limit=rc.torque_limit))
+    limit = recording_torque_limit(cfg)
+    env = LeggedEnv(eval_config(cfg, rc.num_envs, rc.duration_s + rc.settle_s, torque_limit=limit))
     _, policy = load_policy(env, cfg.train, checkpoint)
     digest = file_sha256(checkpoint)
     summary: dict[str, Any] = {"checkpoint": str(checkpoint), "masses": {}}
@@ -89,9 +91,9 @@ def record_rollouts(cfg: DictConfig) -> dict[str, Any]:
                 pass
         run = run_policy(env, policy, list(rc.command), float(mass), float(rc.duration_s), float(rc.settle_s),
                          record_substeps=True)
-        arrays = rollout_arrays(run, env.robot.joint_names, bool(rc.record_every_substep), float(rc.torque_limit),
+        arrays = rollout_arrays(run, env.robot.joint_names, bool(rc.record_every_substep), limit,
                                 motor_limit)
-        tracking = tracking_summary(run, float(rc.torque_limit))
+        tracking = tracking_summary(run, limit)
         meta = {
             "checkpoint": str(checkpoint), "checkpoint_sha256": digest, "seed": int(cfg.seed),
             "command": list(rc.command), "added_mass": float(mass), "tracking": tracking,
@@ -148,8 +150,8 @@ def plot_torque_distributions(directory: Path, masses: list[float], motor_limit:
         for s in (-1, 1):
             ax.axhline(s * motor_limit, color="k", linestyle=":", linewidth=0.8)
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("demanded torque τ [N·m]")
-    fig.suptitle("Torque the policy demands (recorded with a relaxed limit; dotted: the motors' 2.7 N·m)")
+    axes[0].set_ylabel("motor torque τ [N·m]")
+    fig.suptitle("Recorded motor torque per joint (dotted: the motors' 2.7 N·m limit)")
     return save_figure(fig, directory / "torque_distributions.png")
 
 

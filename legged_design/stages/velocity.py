@@ -5,8 +5,9 @@ Protocol (it flatters neither side): every policy is evaluated with the same swe
 and then ``duration_s`` of measurement, at each mass of ``velocity.masses``, without noise, pushes or friction
 randomisation. All commands run in one batch (robots × commands environments). The **maximum forward velocity**
 is the highest mean measured v_x (over robots that did not fall, body frame) among commands where at most
-``max_fall_rate`` of the robots fell. The curriculum's converged forward range (the paper's measure) is reported
-beside it. Seeds give mean ± 95 % CI; the gain is PEA over baseline in %.
+``max_fall_rate`` of the robots fell (0 m/s when no command qualifies). The curriculum's converged forward range
+(the paper's measure) is reported beside it. Seeds give mean ± 95 % CI (Student t); the gain is PEA over baseline
+in %, also paired seed by seed.
 
 Writes ``<run_dir>/eval/velocity.json`` and ``<run_dir>/eval/velocity.png``.
 """
@@ -52,7 +53,8 @@ def velocity_sweep(train_dir: Path, vc: Any, torch_threads: int = 0) -> dict[str
         ok = [r for r in rows if r["fall_rate"] <= vc.max_fall_rate and np.isfinite(r["vx_mean"])]
         result["masses"][str(float(mass))] = {
             "curve": rows,
-            "max_velocity": max((r["vx_mean"] for r in ok), default=float("nan")),
+            # no command with few enough falls: the policy cannot walk reliably at this mass, 0 m/s
+            "max_velocity": max((r["vx_mean"] for r in ok), default=0.0),
         }
     curriculum = train_dir / "curriculum.json"
     if curriculum.is_file():
@@ -80,6 +82,11 @@ def evaluate_velocity(cfg: DictConfig) -> dict[str, Any]:
         if "pea" in row and "baseline" in row:
             b, p = row["baseline"]["max_velocity_mean"], row["pea"]["max_velocity_mean"]
             row["gain_percent"] = 100.0 * (p - b) / b if b and np.isfinite(b) and b > 0 else float("nan")
+            # seed s of PEA against seed s of the baseline: same seed, same budget
+            pairs = [100.0 * (pv - bv) / bv if bv > 0 else float("nan")
+                     for pv, bv in zip(row["pea"]["per_seed"], row["baseline"]["per_seed"], strict=True)]
+            g_mean, g_ci, _ = mean_ci95(np.array(pairs))
+            row["gain_percent_paired"] = {"mean": g_mean, "ci95": g_ci, "per_seed": pairs}
         table.append(row)
     curriculum = {k: v.get("curriculum_max_lin_vel_x") for k, v in runs.items()}
     result = {"protocol": {k: vc[k] for k in vc}, "table": table, "runs": runs,
