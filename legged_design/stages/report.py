@@ -137,7 +137,7 @@ def build_report(cfg: DictConfig) -> Path:
         doc.table(["added mass [kg]", "falls", "vx mean", "share |τ| > 2.7 N·m", "max |τ|"],
                   [[m, s["fall_rate"], s.get("vx_mean"), s["fraction_above_motor_limit"], s["torque_abs_max"]]
                    for m, s in ro["masses"].items()])
-        doc.figure(root / "rollouts" / "torque_distributions.png", "Demanded torque per joint and added mass")
+        doc.figure(root / "rollouts" / "torque_distributions.png", "Recorded motor torque per joint and added mass")
     else:
         doc.missing("roll-outs", "make rollout")
 
@@ -156,9 +156,19 @@ def build_report(cfg: DictConfig) -> Path:
     compare = _load(root / "design" / "compare.json")
     if compare:
         doc.h(3, "Optimiser comparison")
-        doc.html.append("<pre>" + html.escape(json.dumps(compare.get("summary", compare), indent=1)[:4000])
-                        + "</pre>")
-        doc.md.append("```\n" + json.dumps(compare.get("summary", compare), indent=1)[:4000] + "\n```\n")
+        doc.p(f"Dense reference optimum J* = {compare['reference']['cost']:.4f}; target within 1 %: "
+              f"{compare['target_1pct']:.4f}; {compare['seeds']} seeds, budget {compare['budget']} "
+              f"({compare['num_initial']} Latin-hypercube points first).")
+        rows = [[m, v.get("evals_to_1pct_median"), f"{v.get('seeds_reaching_1pct')}/{compare['seeds']}",
+                 v.get("best_at_budget_median"), v.get("regret_at_budget_median"), v.get("wall_s_per_seed_median")]
+                for m, v in compare["methods"].items()]
+        doc.table(["method", "evaluations to 1 % (median)", "seeds reaching 1 %", "best J at budget (median)",
+                   "regret at budget (median)", "wall s per seed"], rows)
+        timing = {m: t for m, t in compare.get("bo_iteration_seconds", {}).items() if t}
+        if timing:
+            doc.table(["model", "n", "fit [s]", "acquisition [s]", "s per BO iteration"],
+                      [[m, t.get("n"), t.get("fit_s"), t.get("acq_s"), t.get("total_s")]
+                       for m, ts in timing.items() for t in ts])
         for fig in sorted((root / "design").glob("compare*.png")):
             doc.figure(fig, "Best J vs evaluations (median, quartiles over seeds)")
 
@@ -195,10 +205,27 @@ def build_report(cfg: DictConfig) -> Path:
     closed = _load(root / "eval" / "closed_loop.json")
     doc.h(2, "6. Closed-loop design check")
     if closed:
-        doc.html.append("<pre>" + html.escape(json.dumps(closed, indent=1)[:4000]) + "</pre>")
-        doc.md.append("```\n" + json.dumps(closed, indent=1)[:4000] + "\n```\n")
+        doc.p(f"J of the design {closed['design']} measured in closed loop at +{closed['added_mass']:g} kg (the "
+              f"motor torque the policy really produced with the springs acting), beside the replay prediction "
+              f"J = {closed['replay_prediction']['cost']:.4g}.")
+        rows = [[f"unchanged policy, {k}", v["cost"], v["robust_max"], v["energy"], v["fall_rate"]]
+                for k, v in closed["unchanged_policy"].items()]
+        rows += [[f"retrained {k}", v["cost"], v["robust_max"], v["energy"], v["fall_rate"]]
+                 for k, v in closed.get("retrained_policies", {}).items()]
+        doc.table(["policy, spring", "J", "robust max of τ_m [N·m]", "energy E [W]", "fall rate"], rows)
     else:
         doc.missing("closed-loop check", "make closed-loop")
+    loops = sorted((root / "design").glob("mass_*_closed_loop/theta.json"))
+    if loops:
+        doc.h(3, "BO on the closed-loop objective")
+        rows = []
+        for path in loops:
+            d = json.loads(path.read_text())
+            rows.append([d.get("added_mass"), d.get("cost"), d.get("evaluations"),
+                         *[d[g]["stiffness"] for g in ("hip_roll", "hip_pitch", "knee")],
+                         *[d[g]["rest_angle"] for g in ("hip_roll", "hip_pitch", "knee")]])
+        doc.table(["mass [kg]", "best closed-loop J", "evaluations", "K hr", "K hp", "K kn", "q0 hr", "q0 hp",
+                   "q0 kn"], rows)
 
     style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
              "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:3px 8px;"
