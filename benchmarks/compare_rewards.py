@@ -2,8 +2,11 @@
 
 Trains ``rewards=pbrs`` and ``rewards=baseline`` for each seed into ``runs/<name>/rewards/<preset>_s<seed>/``,
 evaluates each policy's walking (tracking error and falls at vx = 0.3 and 0.6 m/s), and writes
-``runs/<name>/rewards/compare.json`` and ``reward_curves.png`` (mean ± std over seeds of the episode reward and
-the forward-tracking reward per iteration). The paper's claim to check: PBRS converges more consistently.
+``runs/<name>/rewards/compare.json`` and one figure ``reward_curves.png`` (mean ± std over seeds of the episode
+reward and of the forward-tracking reward per iteration, and the final tracking error per command). The presets
+can run as separate processes into the same ``--name`` (``--presets pbrs`` and ``--presets baseline``); a last
+call with both finds the trained runs, re-evaluates them and writes the comparison. The paper's claim to check:
+PBRS converges more consistently.
 
     python benchmarks/compare_rewards.py --seeds 0 1 2 --iterations 150
 """
@@ -17,11 +20,12 @@ from pathlib import Path
 import numpy as np
 from hydra import compose, initialize_config_dir
 
-from legged_design.analysis.plots import plot_training_curves
 from legged_design.config import CONF_DIR
 from legged_design.stages.common import write_json
 from legged_design.stages.play import evaluate_walking
 from legged_design.stages.train import run_training
+
+COMMANDS = [[0.3, 0, 0], [0.6, 0, 0]]
 
 
 def main() -> None:
@@ -41,7 +45,7 @@ def main() -> None:
             with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
                 cfg = compose("config", overrides=[f"rewards={preset}", f"seed={seed}", f"run_dir={run}",
                                                    f"train.max_iterations={args.iterations}", "play.video=false",
-                                                   "play.export=false", "play.commands=[[0.3,0,0],[0.6,0,0]]",
+                                                   "play.export=false", f"play.commands={COMMANDS}".replace(" ", ""),
                                                    *args.overrides])
             summary = run_training(cfg)
             ev = evaluate_walking(cfg, stage="train")
@@ -61,14 +65,34 @@ def main() -> None:
             "final_reward_mean": float(final_reward.mean()), "final_reward_std": float(final_reward.std()),
             "seeds": len(runs),
         }
-    plot_training_curves(curves, "mean_episode_reward", root / "reward_curves.png", "mean episode reward")
-    plot_training_curves(curves, "rew_tracking_lin_vel", root / "tracking_curves.png",
-                         "forward tracking reward per second")
-    write_json(root / "compare.json", {"table": table, "runs": results, "iterations": args.iterations})
+    figure = plot_comparison(curves, table, root / "reward_curves.png")
+    write_json(root / "compare.json", {"table": table, "runs": results, "iterations": args.iterations,
+                                       "overrides": args.overrides, "figure": str(figure)})
     for preset, row in table.items():
         print(f"{preset:>9}: |vx err| at 0.3/0.6 m/s {np.round(row['vx_abs_error_mean'], 3)} "
               f"± {np.round(row['vx_abs_error_std'], 3)}, falls {np.round(row['fall_rate_mean'], 2)}, "
               f"final reward {row['final_reward_mean']:.2f} ± {row['final_reward_std']:.2f} (n={row['seeds']})")
+
+
+def plot_comparison(curves: dict[str, list[list[dict]]], table: dict[str, dict], path: Path) -> Path:
+    """One figure: episode reward and forward-tracking reward per iteration (mean ± std over seeds), and the
+    final |v_x error| per command. The episode rewards of the two presets sum different terms; the tracking
+    term is the same in both, so it is the curve to compare."""
+    from legged_design.analysis.plots import draw_training_curves, plt, save_figure
+
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.2))
+    draw_training_curves(axes[0], curves, "mean_episode_reward", "mean episode reward (preset's own terms)")
+    draw_training_curves(axes[1], curves, "rew_tracking_lin_vel", "forward tracking reward per second")
+    width = 0.8 / max(len(table), 1)
+    for i, (preset, row) in enumerate(table.items()):
+        x = np.arange(len(row["vx_abs_error_mean"])) + (i - (len(table) - 1) / 2) * width
+        axes[2].bar(x, row["vx_abs_error_mean"], width, yerr=row["vx_abs_error_std"], capsize=4,
+                    label=f"{preset} (falls {', '.join(f'{100 * f:.0f}' for f in row['fall_rate_mean'])} %)")
+    axes[2].set_xticks(range(len(COMMANDS)), [f"v_x = {c[0]} m/s" for c in COMMANDS])
+    axes[2].set_ylabel("final |v_x − command| [m/s] (mean ± std)")
+    axes[2].grid(alpha=0.3, axis="y")
+    axes[2].legend(fontsize=8)
+    return save_figure(fig, path)
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@ num_envs: 1024
 num_threads: 0
 sim_dt: 0.005
 decimation: 2
-episode_length_s: 20.0
+episode_length_s: 10.0     # short episodes: more start-ups, where robots fell (see README, Training)
 gait_frequency: 1.5
 curriculum_interval: 250
 commands:
@@ -26,6 +26,7 @@ init:
   base_lin_vel: 0.1
   base_ang_vel: 0.1
   spawn_clearance: 0.002
+  random_gait_phase: false   # every episode starts its gait clock at 0: one start-up motion to learn
 terminations:
   contact: true
   max_tilt: 1.0

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -67,10 +69,9 @@ def plot_torques(run: PolicyRun, path: Path, title: str, torque_limit: float) ->
     return save_figure(fig, path)
 
 
-def plot_training_curves(curves: dict[str, list[dict]], key: str, path: Path, ylabel: str,
-                         x_key: str = "iteration") -> Path:
-    """Mean ± std over seeds of ``key`` per iteration, one band per group (e.g. PBRS vs baseline)."""
-    fig, ax = plt.subplots(figsize=(6.5, 4))
+def draw_training_curves(ax: Any, curves: dict[str, list[dict]], key: str, ylabel: str,
+                         x_key: str = "iteration") -> None:
+    """Mean ± std over seeds of ``key`` per iteration on ``ax``, one band per group (e.g. PBRS vs baseline)."""
     for (label, runs), color in zip(curves.items(), ("tab:blue", "tab:orange", "tab:green", "tab:red"),
                                     strict=False):
         series = [np.array([r.get(key, np.nan) for r in run], dtype=float) for run in runs if run]
@@ -79,11 +80,20 @@ def plot_training_curves(curves: dict[str, list[dict]], key: str, path: Path, yl
         length = min(len(s) for s in series)
         stack = np.stack([s[:length] for s in series])
         x = np.array([r[x_key] for r in runs[0][:length]], dtype=float)
-        mean, std = np.nanmean(stack, 0), np.nanstd(stack, 0)
+        with np.errstate(invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # iterations before the first finished episode
+            mean, std = np.nanmean(stack, 0), np.nanstd(stack, 0)
         ax.plot(x, mean, color=color, label=f"{label} (n={len(series)})")
         ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.25, linewidth=0)
     ax.set_xlabel(x_key.replace("_", " "))
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend()
+
+
+def plot_training_curves(curves: dict[str, list[dict]], key: str, path: Path, ylabel: str,
+                         x_key: str = "iteration") -> Path:
+    """One figure of :func:`draw_training_curves`."""
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    draw_training_curves(ax, curves, key, ylabel, x_key)
     return save_figure(fig, path)

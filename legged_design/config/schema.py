@@ -76,7 +76,7 @@ class InitConfig:
     base_ang_vel: float = 0.1
     spawn_clearance: float = 0.002
     """Gap between the lowest foot and the floor at spawn [m]."""
-    random_gait_phase: bool = True
+    random_gait_phase: bool = False
     """Start the gait clock at a random phase (True) or at phase 0 on every reset (False)."""
 
 
@@ -113,7 +113,7 @@ class EnvConfig:
     sim_dt: float = 0.005
     decimation: int = 2
     """Physics substeps per policy step (0.005 s × 2 → 100 Hz policy, as in the paper)."""
-    episode_length_s: float = 20.0
+    episode_length_s: float = 10.0
     curriculum_interval: int = 250
     """Policy steps between curriculum updates, judged on the episodes finished meanwhile (0: once per
     episode length, as legged_gym)."""
@@ -252,6 +252,9 @@ class RolloutConfig:
     relaxed limit (e.g. 10 N·m) records the torque the policy asks for, but moves the policy off its training
     distribution: the quick policy fell 74 % of the time at +1 kg with 10 N·m, 24 % with 2.7 N·m."""
     checkpoint: str = ""
+    fine_tune_iterations: int = 0
+    """0: record the trained policy at every mass. N > 0: one policy per added mass, fine-tuned N iterations at
+    that fixed mass, each from the next lighter mass's policy (``rollouts/policy_mass_<m>/``)."""
 
 
 def recording_torque_limit(cfg: Any) -> float:

@@ -3,7 +3,8 @@
 The design was optimised on roll-outs recorded without springs. At ``retrain.design_mass`` this stage measures
 J (same definition as the optimiser's) in closed loop:
 
-1. the unchanged baseline policy (``train/``) with no spring and with the design's spring;
+1. the unchanged policy the design was optimised on (``train/``, or ``rollouts/policy_mass_<m>/`` when the
+   roll-outs used one policy per mass) with no spring and with the design's spring;
 2. the retrained policies: ``retrain/pea_s<seed>`` (with its spring) and ``retrain/baseline_s<seed>``;
 
 beside the replay prediction stored in ``theta.json``. Writes ``<run_dir>/eval/closed_loop.json``.
@@ -24,6 +25,7 @@ from legged_design.design.params import dict_to_theta
 from legged_design.rl import resolve_checkpoint
 from legged_design.stages.common import run_dir, set_torch_threads, stage_main, write_json
 from legged_design.stages.retrain import retrain_run_name, theta_path
+from legged_design.stages.rollout import recorded_policy_dir
 
 
 def check_designs(cfg: DictConfig) -> dict[str, Any]:
@@ -39,8 +41,9 @@ def check_designs(cfg: DictConfig) -> dict[str, Any]:
               "torque_limit": recording_torque_limit(cfg)}
     result: dict[str, Any] = {"design": str(path), "added_mass": mass, "theta": theta.tolist(),
                               "replay_prediction": {"cost": doc.get("cost"), "parts": doc.get("parts")}}
-    train_dir = root / "train"
+    train_dir = recorded_policy_dir(root, mass)  # the policy whose roll-out the design was optimised on
     ckpt = resolve_checkpoint("", train_dir, "train")
+    result["unchanged_policy_dir"] = str(train_dir)
     result["unchanged_policy"] = closed_loop_check(
         load_train_config(train_dir), ckpt, {"no_spring": np.zeros(6), "design": theta}, objective, mass, **kwargs)
     retrained = {}

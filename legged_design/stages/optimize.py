@@ -7,10 +7,10 @@ paper's Table I: 1, 2, 3 kg). Reads ``<run_dir>/rollouts/mass_<m>.npz``; writes 
 ``design/mass_<m>_seed<s>/``, so ``-m design.added_mass=1,2,3 seed=0,1,2`` sweeps cleanly. A killed run
 resumes from its history.
 
-With ``design.closed_loop.enabled=true`` the cost is measured in closed loop instead: the trained policy
-(``train/``) walks with each candidate spring (control type S), ``closed_loop.robots`` robots per candidate and
-``closed_loop.candidates`` candidates per batched simulation, at the roll-out command and torque limit. Outputs go
-to ``design/mass_<m>_closed_loop/``; the replay designs and Table I are left alone.
+With ``design.closed_loop.enabled=true`` the cost is measured in closed loop instead: the policy the
+roll-out at that mass was recorded with walks with each candidate spring (control type S), ``closed_loop.robots``
+robots per candidate and ``closed_loop.candidates`` candidates per batched simulation, at the roll-out command and
+torque limit. Outputs go to ``design/mass_<m>_closed_loop/``; the replay designs and Table I are left alone.
 """
 
 from __future__ import annotations
@@ -64,10 +64,11 @@ def optimize_closed_loop(cfg: DictConfig, design: DesignConfig, mass: float) -> 
     from legged_design.analysis.closed_loop import ClosedLoopObjective, load_train_config
     from legged_design.design.bo import run_bo
     from legged_design.design.params import DesignBounds
+    from legged_design.stages.rollout import recorded_policy_dir
 
     validate_design_config(design)
     root = run_dir(cfg)
-    train_dir = root / "train"
+    train_dir = recorded_policy_dir(root, mass)  # the policy the roll-outs at this mass were recorded with
     checkpoint = resolve_checkpoint("", train_dir, "train")
     cl = design.closed_loop
     objective = ClosedLoopObjective(load_train_config(train_dir), checkpoint, design.objective, mass,

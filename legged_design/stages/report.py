@@ -134,8 +134,8 @@ def build_report(cfg: DictConfig) -> Path:
     doc.h(2, "2. Roll-outs at added base mass")
     ro = _load(root / "rollouts" / "summary.json")
     if ro:
-        doc.table(["added mass [kg]", "falls", "vx mean", "share |τ| > 2.7 N·m", "max |τ|"],
-                  [[m, s["fall_rate"], s.get("vx_mean"), s["fraction_above_motor_limit"], s["torque_abs_max"]]
+        doc.table(["added mass [kg]", "falls", "vx mean", "share of samples at the motor limit", "max of τ [N·m]"],
+                  [[m, s["fall_rate"], s.get("vx_mean"), s.get("fraction_at_motor_limit"), s["torque_abs_max"]]
                    for m, s in ro["masses"].items()])
         doc.figure(root / "rollouts" / "torque_distributions.png", "Recorded motor torque per joint and added mass")
     else:

@@ -12,12 +12,13 @@ Masses whose file already exists and validates are skipped, so a killed stage re
 
 from __future__ import annotations
 
+import copy
 import hashlib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from legged_design.analysis.evaluation import PolicyRun, eval_config, run_policy, tracking_summary
 from legged_design.config.schema import recording_torque_limit
@@ -25,6 +26,7 @@ from legged_design.design.rollout_file import (
     RolloutFormatError,
     load_rollout,
     read_sidecar,
+    rollout_filename,
     rollout_path,
     save_rollout,
 )
@@ -66,25 +68,64 @@ def rollout_arrays(run: PolicyRun, joint_names: tuple[str, ...], substep: bool, 
     }
 
 
+def mass_policy_dir(root: Path, mass: float) -> Path:
+    """``<run_dir>/rollouts/policy_mass_<m>/``: the policy fine-tuned at one added mass."""
+    return root / "rollouts" / f"policy_{Path(rollout_filename(mass)).stem}"
+
+
+def recorded_policy_dir(root: Path, mass: float) -> Path:
+    """The training directory of the policy that was recorded at ``mass``: its per-mass policy when the roll-outs
+    fine-tuned one, else ``train/``."""
+    d = mass_policy_dir(root, mass)
+    return d if (d / "summary.json").is_file() else root / "train"
+
+
+def policy_for_mass(cfg: DictConfig, mass: float) -> Path:
+    """The checkpoint that walks at ``mass``: the trained policy, or with ``rollout.fine_tune_iterations`` > 0 the
+    one fine-tuned at that fixed mass (trained here if missing). Masses are fine-tuned in increasing order, each
+    from the policy of the next lighter mass, a curriculum over the masses (one policy per mass)."""
+    root, rc = run_dir(cfg), cfg.rollout
+    base = resolve_checkpoint(str(rc.checkpoint), root / "train", "train")
+    if int(rc.fine_tune_iterations) <= 0 or mass <= 0.0:
+        return base
+    from legged_design.stages.train import run_training
+
+    previous = base
+    for m in sorted(float(x) for x in rc.masses if 0.0 < float(x) <= mass):
+        stage = str(mass_policy_dir(root, m).relative_to(root))
+        c = copy.deepcopy(cfg)
+        with open_dict(c):
+            c.env.domain_rand.added_mass_range = [m, m]
+            c.env.domain_rand.added_mass_curriculum = False
+            c.train.max_iterations = int(rc.fine_tune_iterations)
+            c.train.init_checkpoint = str(previous)
+        print(f"[rollout] policy for +{m:g} kg: fine-tuned from {previous} -> {root / stage}")
+        run_training(c, stage=stage)
+        previous = resolve_checkpoint("", root / stage, "rollout")
+    return previous
+
+
 def record_rollouts(cfg: DictConfig) -> dict[str, Any]:
     out = run_dir(cfg)
     rc = cfg.rollout
-    checkpoint = resolve_checkpoint(str(rc.checkpoint), out / "train", "train")
     seed_everything(int(cfg.seed))
     set_torch_threads(int(cfg.train.torch_threads))
     motor_limit = float(cfg.control.torque_limit)
     limit = recording_torque_limit(cfg)
     env = LeggedEnv(eval_config(cfg, rc.num_envs, rc.duration_s + rc.settle_s, torque_limit=limit))
-    _, policy = load_policy(env, cfg.train, checkpoint)
-    digest = file_sha256(checkpoint)
-    summary: dict[str, Any] = {"checkpoint": str(checkpoint), "masses": {}}
+    summary: dict[str, Any] = {"masses": {}, "policy_per_mass": int(rc.fine_tune_iterations) > 0}
     for mass in rc.masses:
+        checkpoint = policy_for_mass(cfg, float(mass))
+        _, policy = load_policy(env, cfg.train, checkpoint)
+        digest = file_sha256(checkpoint)
+        summary.setdefault("checkpoint", str(checkpoint))
         path = rollout_path(out, float(mass))
         if path.is_file() and (read_sidecar(path) or {}).get("checkpoint_sha256") == digest:
             try:
                 rollout = load_rollout(path)
                 summary["masses"][str(mass)] = _mass_summary(rollout.tau, rollout.valid, rollout.fell, motor_limit,
                                                              (read_sidecar(path) or {}).get("tracking", {}))
+                summary["masses"][str(mass)]["checkpoint"] = str(checkpoint)
                 print(f"[rollout] +{mass:g} kg: {path} exists, skipped")
                 continue
             except RolloutFormatError:
@@ -103,8 +144,10 @@ def record_rollouts(cfg: DictConfig) -> dict[str, Any]:
         summary["masses"][str(mass)] = _mass_summary(arrays["tau"], arrays["valid"], arrays["fell"], motor_limit,
                                                      tracking)
         m = summary["masses"][str(mass)]
+        m["checkpoint"] = str(checkpoint)
         print(f"[rollout] +{mass:g} kg: vx {tracking['vx_mean']:.3f} m/s, falls {100 * m['fall_rate']:.0f} %, "
-              f"|tau| > {motor_limit} N·m in {100 * m['fraction_above_motor_limit']:.2f} % of samples -> {path}")
+              f"|tau| at the {motor_limit} N·m limit in {100 * m['fraction_at_motor_limit']:.2f} % of samples "
+              f"-> {path}")
     figure = plot_torque_distributions(out / "rollouts", [float(m) for m in rc.masses], motor_limit)
     summary["figure"] = str(figure)
     write_json(out / "rollouts" / "summary.json", summary)
@@ -116,7 +159,7 @@ def _mass_summary(tau: np.ndarray, valid: np.ndarray, fell: np.ndarray, motor_li
     t = np.abs(tau[valid])
     return {
         "fall_rate": float(np.mean(fell)),
-        "fraction_above_motor_limit": float(np.mean(t > motor_limit)) if t.size else float("nan"),
+        "fraction_at_motor_limit": float(np.mean(t >= motor_limit - 1e-6)) if t.size else float("nan"),
         "torque_abs_p99_per_joint": np.quantile(np.abs(np.where(valid[..., None], tau, 0.0)), 0.99,
                                                 axis=(0, 1)).tolist(),
         "torque_abs_max": float(t.max()) if t.size else float("nan"),
