@@ -25,7 +25,7 @@ from legged_design.stages.common import write_json
 from legged_design.stages.play import evaluate_walking
 from legged_design.stages.train import run_training
 
-COMMANDS = [[0.3, 0, 0], [0.6, 0, 0]]
+COMMANDS = [[0.3, 0.0, 0.0], [0.6, 0.0, 0.0]]
 
 
 def main() -> None:
