@@ -34,8 +34,11 @@ terminations:
 domain_rand:
   randomize_friction: true
   friction_range: [0.5, 1.25]
-  added_mass_range: [0.0, 3.0]   # kg on the base, per episode; the upper end grows with the curriculum
-  added_mass_curriculum: true
+  # kg on the base, per episode. The base policy trains at the robot's own mass: randomising U(0, 3) kg, even grown
+  # by the curriculum, cost forward tracking and turning at 0 kg. Roll-outs fine-tune one policy per mass instead,
+  # and retraining randomises up to the design mass with the curriculum (stages/retrain.py).
+  added_mass_range: [0.0, 0.0]
+  added_mass_curriculum: false
   added_mass_start: 0.0
   added_mass_step: 0.25
   push_robots: true

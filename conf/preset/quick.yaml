@@ -4,11 +4,12 @@ preset: quick
 env:
   num_envs: 1024
 train:
-  max_iterations: 450   # walking by ~200, then the added-mass curriculum grows towards 3 kg
+  max_iterations: 450
   num_steps_per_env: 24
 rollout:
   num_envs: 50
   duration_s: 10.0
+  fine_tune_iterations: 100   # one policy per added mass, 1 -> 2 -> 3 kg (the 0 kg policy falls at +1 kg)
 design:
   bo: {budget: 30, num_initial: 10, warmup_steps: 256, num_samples: 128, thinning: 16}
 retrain:

@@ -160,7 +160,7 @@ class RewardsConfig:
     """PBRS: state term name → weight of its shaping γ_pb·Φ(s') − Φ(s) (not multiplied by dt)."""
     pbrs_gamma: float = 1.0
     only_positive_rewards: bool = False
-    tracking_sigma: float = 0.25
+    tracking_sigma: float = 0.1
     kernel_sigma: float = 0.5
     """Width σ of the squared-exponential kernels exp(−x²/σ) used by potentials and the symmetry term."""
     base_height_target: float = 0.32
