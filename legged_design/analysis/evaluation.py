@@ -152,6 +152,7 @@ def tracking_summary(run: PolicyRun, torque_limit: float) -> dict[str, float]:
     per_robot_vx = np.where(ok.any(0), (run.base_lin_vel[:, :, 0] * ok).sum(0) / np.maximum(ok.sum(0), 1), np.nan)
     per_robot_yaw = np.where(ok.any(0), (run.base_ang_vel[:, :, 2] * ok).sum(0) / np.maximum(ok.sum(0), 1), np.nan)
     keep = ~np.isnan(per_robot_vx)
+    fall_times = (~run.alive).argmax(0)[run.fell] * run.dt  # seconds after settling
     cmd = run.command[0]
     tau = np.abs(run.motor_torque[ok]) if ok.any() else np.zeros((1, 1))
     return {
@@ -165,6 +166,9 @@ def tracking_summary(run: PolicyRun, torque_limit: float) -> dict[str, float]:
         "yaw_mean": float(np.mean(per_robot_yaw[keep])) if keep.any() else float("nan"),
         "yaw_abs_error": float(np.mean(np.abs(per_robot_yaw[keep] - cmd[2]))) if keep.any() else float("nan"),
         "fall_rate": float(run.fell.mean()),
+        # when the falls happen: early ones are failed start-ups, late ones failures of the gait itself
+        "fall_time_s_median": float(np.median(fall_times)) if fall_times.size else float("nan"),
+        "falls_in_first_2s": int(np.sum(fall_times < 2.0)),
         "base_height_mean": _masked_mean(run.base_height, ok),
         "torque_abs_p99": float(np.quantile(tau, 0.99)),
         "torque_saturation_fraction": float(np.mean(tau >= torque_limit - 1e-6)),
