@@ -11,7 +11,7 @@ RUN := $(PY) -m legged_design
 OVR := name=$(NAME) preset=$(PRESET) $(ARGS)
 
 .PHONY: help install test test-all lint bench bench-env bench-objective compare-rewards train play eval-walk tensorboard \
-        rollout optimize compare-optimizers retrain velocity cot closed-loop report report-check pipeline clean-runs
+        rollout optimize compare-optimizers bo-recovery retrain velocity cot closed-loop report report-check pipeline clean-runs
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-20s %s\n", $$1, $$2}'
@@ -64,6 +64,9 @@ optimize: $(PY)  ## stage 3: BO of the PEA parameters per mass -> runs/$(NAME)/d
 
 compare-optimizers: $(PY)  ## BO vs grid vs random on the +3 kg roll-out -> runs/$(NAME)/design/compare.json
 	$(PY) benchmarks/compare_optimizers.py --rollout runs/$(NAME)/rollouts/mass_3.npz --out runs/$(NAME)/design
+
+bo-recovery: $(PY)  ## does BO recover a known optimal spring (synthetic roll-out) in the quick budget?
+	$(PY) benchmarks/bo_recovery.py $(ARGS)
 
 retrain: $(PY)  ## stage 4: retrain with the optimal springs (control type S) -> runs/$(NAME)/retrain/
 	$(RUN).retrain $(OVR)
