@@ -58,3 +58,9 @@ def test_resume_skips_a_checkpoint_cut_short_by_a_kill(make_cfg):
     assert [p.name for p in checkpoints(train_dir)] == ["model_0.pt", "model_1.pt", "model_2.pt"]
     progress = [json.loads(line)["iteration"] for line in open(f"{train_dir}/progress.jsonl")]
     assert progress == [0, 1, 2]
+
+
+def test_play_uses_the_control_type_the_policy_was_trained_with(make_cfg):
+    run_training(make_cfg("train.max_iterations=1", "control=T"))
+    result = evaluate_walking(make_cfg("play.video=false", "play.export=false"))  # the command line says P
+    assert result["control_type"] == "T"

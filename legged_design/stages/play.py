@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from legged_design.analysis.evaluation import eval_config, run_policy, tracking_summary
 from legged_design.analysis.plots import plot_torques, plot_velocities
@@ -33,6 +33,7 @@ def evaluate_walking(cfg: DictConfig, stage: str | None = None) -> dict[str, Any
     checkpoint = resolve_checkpoint(str(cfg.play.checkpoint), out_dir, stage)
     set_torch_threads(int(cfg.train.torch_threads))
     play = cfg.play
+    cfg = trained_config(cfg, out_dir)
     env = LeggedEnv(eval_config(cfg, play.num_envs, play.duration_s + play.settle_s))
     runner, policy = load_policy(env, cfg.train, checkpoint)
 
@@ -54,6 +55,7 @@ def evaluate_walking(cfg: DictConfig, stage: str | None = None) -> dict[str, Any
     info = json.loads(train_summary.read_text()) if train_summary.is_file() else {}
     result = {
         "checkpoint": str(checkpoint),
+        "control_type": str(cfg.control.type),
         "commands": records,
         "wall_time_s": info.get("wall_time_s"),
         "env_steps": info.get("env_steps"),
@@ -71,6 +73,19 @@ def evaluate_walking(cfg: DictConfig, stage: str | None = None) -> dict[str, Any
     write_json(out_dir / "eval.json", result)
     print(f"[play] wrote {out_dir / 'eval.json'}")
     return result
+
+
+def trained_config(cfg: DictConfig, train_dir: Path) -> DictConfig:
+    """The configuration the policy in ``train_dir`` was trained with (its ``config.yaml``: control type,
+    observations, network), with this call's ``play`` settings, so a policy trained with ``control=T`` is
+    evaluated with T whatever the command line says."""
+    saved = train_dir / "config.yaml"
+    if not saved.is_file():
+        return cfg
+    base = OmegaConf.load(saved)
+    with open_dict(base):
+        base.play = cfg.play
+    return base
 
 
 def export_policy(runner: Any, env: LeggedEnv, directory: Path) -> dict[str, Any]:
