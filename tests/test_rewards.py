@@ -36,7 +36,8 @@ def test_tracking_is_one_when_exact_and_decays_with_error():
               base_lin_vel=torch.tensor([[0.5, 0.0, 0.0], [0.0, 0.0, 0.0]]),
               base_ang_vel=torch.tensor([[0.0, 0.0, 0.2], [0.0, 0.0, 0.0]]))
     lin, ang = terms.tracking_lin_vel(s), terms.tracking_ang_vel(s)
-    assert lin[0] == pytest.approx(1.0) and lin[1] == pytest.approx(float(torch.exp(torch.tensor(-0.25 / 0.25))))
+    sigma = s.reward_cfg.tracking_sigma  # exp(-err² / σ) with err² = 0.5² = 0.25
+    assert lin[0] == pytest.approx(1.0) and lin[1] == pytest.approx(float(torch.exp(torch.tensor(-0.25 / sigma))))
     assert ang[0] == pytest.approx(1.0) and ang[1] < 1.0
 
 
