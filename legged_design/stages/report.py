@@ -169,7 +169,7 @@ def build_report(cfg: DictConfig) -> Path:
             doc.table(["model", "n", "fit [s]", "acquisition [s]", "s per BO iteration"],
                       [[m, t.get("n"), t.get("fit_s"), t.get("acq_s"), t.get("total_s")]
                        for m, ts in timing.items() for t in ts])
-        for fig in sorted((root / "design").glob("compare*.png")):
+        for fig in sorted([*(root / "design").glob("compare*.png"), *(root / "design").glob("convergence*.png")]):
             doc.figure(fig, "Best J vs evaluations (median, quartiles over seeds)")
 
     # ------------------------------------------------------------------ velocity
