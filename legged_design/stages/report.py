@@ -126,7 +126,8 @@ def build_report(cfg: DictConfig) -> Path:
                   [[c["vx_cmd"], c["yaw_cmd"], c["vx_mean"], c["vx_abs_error"], c["yaw_mean"], c["fall_rate"],
                     c["base_height_mean"], c["torque_abs_p99"]] for c in ev["commands"]])
         for f in ev.get("figures", []):
-            doc.figure(Path(f), Path(f).stem.replace("_", " "))
+            path = Path(f) if Path(f).is_file() else root / "train" / "figures" / Path(f).name  # run dir moved
+            doc.figure(path, path.stem.replace("_", " "))
         if ev.get("video"):
             doc.link(Path(ev["video"]), "video of one robot (MP4)")
 
