@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import json
 from pathlib import Path
 from typing import Any
 
@@ -80,29 +81,36 @@ def recorded_policy_dir(root: Path, mass: float) -> Path:
     return d if (d / "summary.json").is_file() else root / "train"
 
 
-def policy_for_mass(cfg: DictConfig, mass: float) -> Path:
-    """The checkpoint that walks at ``mass``: the trained policy, or with ``rollout.fine_tune_iterations`` > 0 the
-    one fine-tuned at that fixed mass (trained here if missing). Masses are fine-tuned in increasing order, each
-    from the policy of the next lighter mass, a curriculum over the masses (one policy per mass)."""
+def policies_per_mass(cfg: DictConfig) -> dict[float, Path]:
+    """The checkpoint that walks at each mass of ``rollout.masses``: the trained policy, or with
+    ``rollout.fine_tune_iterations`` > 0 one fine-tuned at that fixed mass (trained here if missing). Masses are
+    fine-tuned in increasing order, each from the policy of the next lighter mass: a curriculum over the masses."""
     root, rc = run_dir(cfg), cfg.rollout
     base = resolve_checkpoint(str(rc.checkpoint), root / "train", "train")
-    if int(rc.fine_tune_iterations) <= 0 or mass <= 0.0:
-        return base
+    masses = sorted({float(m) for m in rc.masses})
+    if int(rc.fine_tune_iterations) <= 0:
+        return dict.fromkeys(masses, base)
     from legged_design.stages.train import run_training
 
-    previous = base
-    for m in sorted(float(x) for x in rc.masses if 0.0 < float(x) <= mass):
-        stage = str(mass_policy_dir(root, m).relative_to(root))
-        c = copy.deepcopy(cfg)
-        with open_dict(c):
-            c.env.domain_rand.added_mass_range = [m, m]
-            c.env.domain_rand.added_mass_curriculum = False
-            c.train.max_iterations = int(rc.fine_tune_iterations)
-            c.train.init_checkpoint = str(previous)
-        print(f"[rollout] policy for +{m:g} kg: fine-tuned from {previous} -> {root / stage}")
-        run_training(c, stage=stage)
-        previous = resolve_checkpoint("", root / stage, "rollout")
-    return previous
+    policies, previous = {}, base
+    for m in masses:
+        if m <= 0.0:
+            policies[m] = base
+            continue
+        d = mass_policy_dir(root, m)
+        summary = d / "summary.json"
+        done = summary.is_file() and json.loads(summary.read_text())["iterations"] >= int(rc.fine_tune_iterations)
+        if not done:  # (re)enter the fine-tuning; run_training resumes from its checkpoints
+            c = copy.deepcopy(cfg)
+            with open_dict(c):
+                c.env.domain_rand.added_mass_range = [m, m]
+                c.env.domain_rand.added_mass_curriculum = False
+                c.train.max_iterations = int(rc.fine_tune_iterations)
+                c.train.init_checkpoint = str(previous)
+            print(f"[rollout] policy for +{m:g} kg: fine-tuned from {previous} -> {d}")
+            run_training(c, stage=str(d.relative_to(root)))
+        previous = policies[m] = resolve_checkpoint("", d, "rollout")
+    return policies
 
 
 def record_rollouts(cfg: DictConfig) -> dict[str, Any]:
@@ -114,9 +122,9 @@ def record_rollouts(cfg: DictConfig) -> dict[str, Any]:
     limit = recording_torque_limit(cfg)
     env = LeggedEnv(eval_config(cfg, rc.num_envs, rc.duration_s + rc.settle_s, torque_limit=limit))
     summary: dict[str, Any] = {"masses": {}, "policy_per_mass": int(rc.fine_tune_iterations) > 0}
+    policies = policies_per_mass(cfg)
     for mass in rc.masses:
-        checkpoint = policy_for_mass(cfg, float(mass))
-        _, policy = load_policy(env, cfg.train, checkpoint)
+        checkpoint = policies[float(mass)]
         digest = file_sha256(checkpoint)
         summary.setdefault("checkpoint", str(checkpoint))
         path = rollout_path(out, float(mass))
@@ -130,6 +138,7 @@ def record_rollouts(cfg: DictConfig) -> dict[str, Any]:
                 continue
             except RolloutFormatError:
                 pass
+        _, policy = load_policy(env, cfg.train, checkpoint)
         run = run_policy(env, policy, list(rc.command), float(mass), float(rc.duration_s), float(rc.settle_s),
                          record_substeps=True)
         arrays = rollout_arrays(run, env.robot.joint_names, bool(rc.record_every_substep), limit,
