@@ -11,13 +11,14 @@ error in rad of the best design, and whether it is within 5 % / 0.05 rad. Writes
 from __future__ import annotations
 
 import argparse
+import itertools
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from legged_design.config.design import BOConfig
+from legged_design.config.design import SEARCH_SPACES, BOConfig
 from legged_design.design.bo import run_bo
 from legged_design.design.objective import RolloutObjective
 from legged_design.design.params import default_bounds
@@ -57,6 +58,8 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=256)
     ap.add_argument("--samples", type=int, default=128)
     ap.add_argument("--thinning", type=int, default=16)
+    ap.add_argument("--spaces", nargs="+", default=[BOConfig.space], choices=list(SEARCH_SPACES),
+                    help="BO search spaces: (K, c = K q0) or (K, q0)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     bounds = default_bounds()
@@ -65,24 +68,23 @@ def main() -> None:
     objective = RolloutObjective(rollout, bounds, alpha=20.0, energy_model="joule")
     j_star = float(objective(torch.as_tensor(THETA_STAR[None]))[0])
     rows = []
-    for model in args.models:
-        for seed in args.seeds:
-            cfg = BOConfig(model=model, seed=seed, budget=args.budget, num_initial=args.num_initial,
-                           warmup_steps=args.warmup, num_samples=args.samples, thinning=args.thinning,
-                           progress=False, tensorboard=False)
-            t0 = time.perf_counter()
-            res = run_bo(objective, bounds, cfg, args.out / f"{model}_seed{seed}")
-            k_err, q_err = errors(res.theta)
-            first = first_recovery(res.X, res.costs)
-            row = {"model": model, "seed": seed, "evaluations": res.n_evaluations, "best_cost": res.cost,
-                   "cost_at_theta_star": j_star, "theta": res.theta.tolist(), "K_error_percent": k_err.tolist(),
-                   "q0_error_rad": q_err.tolist(), "recovered": recovered(res.theta),
-                   "first_recovered_at": first,
-                   "wall_s": time.perf_counter() - t0}
-            rows.append(row)
-            print(f"{model} seed {seed}: best J {res.cost:.4f} (J(θ*) {j_star:.4f}), K error "
-                  f"{np.round(k_err, 1)} %, q0 error {np.round(q_err, 3)} rad, recovered {row['recovered']} "
-                  f"(for good from evaluation {first}), {row['wall_s']:.0f} s")
+    for model, space, seed in itertools.product(args.models, args.spaces, args.seeds):
+        cfg = BOConfig(model=model, space=space, seed=seed, budget=args.budget, num_initial=args.num_initial,
+                       warmup_steps=args.warmup, num_samples=args.samples, thinning=args.thinning,
+                       progress=False, tensorboard=False)
+        t0 = time.perf_counter()
+        res = run_bo(objective, bounds, cfg, args.out / f"{model}_{space}_seed{seed}")
+        k_err, q_err = errors(res.theta)
+        first = first_recovery(res.X, res.costs)
+        row = {"model": model, "space": space, "seed": seed, "evaluations": res.n_evaluations, "best_cost": res.cost,
+               "cost_at_theta_star": j_star, "theta": res.theta.tolist(), "K_error_percent": k_err.tolist(),
+               "q0_error_rad": q_err.tolist(), "recovered": recovered(res.theta),
+               "first_recovered_at": first,
+               "wall_s": time.perf_counter() - t0}
+        rows.append(row)
+        print(f"{model} {space} seed {seed}: best J {res.cost:.4f} (J(θ*) {j_star:.4f}), K error "
+              f"{np.round(k_err, 1)} %, q0 error {np.round(q_err, 3)} rad, recovered {row['recovered']} "
+              f"(for good from evaluation {first}), {row['wall_s']:.0f} s")
     write_json(args.out / "recovery.json", {"theta_star": THETA_STAR.tolist(), "bounds": "default", "runs": rows,
                                             "budget": args.budget, "num_initial": args.num_initial})
 

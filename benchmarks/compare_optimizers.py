@@ -69,6 +69,15 @@ def summarize(seqs: list[np.ndarray], target: float, reference: float, budget: i
     }
 
 
+#: BO variants by name: (surrogate model, search space).
+BO_METHODS = {
+    "saas": ("saas", BOConfig.space), "gp": ("gp", BOConfig.space),
+    "composite": ("composite", BOConfig.space),
+    "saas_rest": ("saas", "stiffness_rest"), "gp_rest": ("gp", "stiffness_rest"),
+    "composite_rest": ("composite", "stiffness_rest"),
+}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rollout", type=Path, default=None, help="roll-out .npz (default: synthetic)")
@@ -76,7 +85,9 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--budget", type=int, default=40)
     ap.add_argument("--num-initial", type=int, default=10)
-    ap.add_argument("--methods", nargs="+", default=["saas", "gp", "random", "grid"])
+    ap.add_argument("--methods", nargs="+", default=["saas", "gp", "random", "grid"],
+                    help="saas, gp, composite (in bo.space's default, (K, c = K q0)), saas_rest, gp_rest, "
+                         "composite_rest (in (K, q0)), random, grid")
     ap.add_argument("--dense-points", type=int, default=16384)
     ap.add_argument("--timing-n", type=int, nargs="*", default=[20, 50, 100])
     ap.add_argument("--warmup", type=int, default=BOConfig.warmup_steps)
@@ -115,8 +126,9 @@ def main() -> None:
     for seed in range(args.seeds):
         for method in args.methods:
             t0 = time.perf_counter()
-            if method in ("saas", "gp"):
-                cfg = BOConfig(model=method, num_initial=args.num_initial, budget=args.budget, seed=seed,
+            if method in BO_METHODS:
+                model, space = BO_METHODS[method]
+                cfg = BOConfig(model=model, space=space, num_initial=args.num_initial, budget=args.budget, seed=seed,
                                warmup_steps=args.warmup, num_samples=args.samples, thinning=args.thinning,
                                num_restarts=args.restarts, raw_samples=args.raw_samples, progress=False,
                                tensorboard=False)
@@ -127,16 +139,17 @@ def main() -> None:
                 costs = grid_optimum(lambda t: objective(t), bounds, maps=maps, method="coordinate-descent",
                                      order_seed=seed).costs
             else:
-                raise SystemExit(f"unknown method {method!r}; valid: saas, gp, random, grid")
+                raise SystemExit(f"unknown method {method!r}; valid: {', '.join(BO_METHODS)}, random, grid")
             wall[method].append(time.perf_counter() - t0)
             runs[method].append(np.asarray(costs))
             print(f"seed {seed} {method:>6}: best J {np.min(costs[: args.budget]):.6g} at budget "
                   f"{args.budget}, reach 1 %: {evaluations_to_reach(costs, target)}, {wall[method][-1]:.1f} s")
 
     timing: dict[str, list[dict]] = {}
-    for method in [m for m in args.methods if m in ("saas", "gp")]:
-        cfg = BOConfig(model=method, warmup_steps=args.warmup, num_samples=args.samples, thinning=args.thinning,
-                       num_restarts=args.restarts, raw_samples=args.raw_samples)
+    for method in [m for m in args.methods if m in BO_METHODS]:
+        model, space = BO_METHODS[method]
+        cfg = BOConfig(model=model, space=space, warmup_steps=args.warmup, num_samples=args.samples,
+                       thinning=args.thinning, num_restarts=args.restarts, raw_samples=args.raw_samples)
         time_bo_iteration(objective, bounds, cfg, 10)  # warm-up (JAX compilation, imports)
         timing[method] = [time_bo_iteration(objective, bounds, cfg, n) for n in args.timing_n]
         for t in timing[method]:

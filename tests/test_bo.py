@@ -23,6 +23,7 @@ from legged_design.design.bo import (
 from legged_design.design.objective import RolloutObjective
 from legged_design.design.params import DesignBounds, default_bounds, dict_to_theta
 from legged_design.design.rollout_file import rollout_path, save_rollout, synthetic_rollout
+from legged_design.design.search_space import SearchSpace
 
 THETA_STAR = np.array([0.8, 1.2, 1.0, 0.2, 0.5, -0.8])
 #: A box around the synthetic gait (rest angles within about 0.6 rad of the swing) so that a small budget suffices.
@@ -58,13 +59,41 @@ class Recorder:
         return self.inner(theta)
 
 
-def test_gp_bo_recovers_known_optimum(objective, tmp_path):
-    res = run_bo(objective, BOX, _cfg(num_initial=10, budget=60, num_restarts=4, raw_samples=256), tmp_path)
-    assert res.n_evaluations == 60
-    K_err = np.abs(res.theta[:3] - THETA_STAR[:3]) / THETA_STAR[:3]
-    q0_err = np.abs(res.theta[3:] - THETA_STAR[3:])
+def _assert_recovered(theta: np.ndarray) -> None:
+    K_err = np.abs(theta[:3] - THETA_STAR[:3]) / THETA_STAR[:3]
+    q0_err = np.abs(theta[3:] - THETA_STAR[3:])
     assert np.all(K_err < 0.05), K_err
     assert np.all(q0_err < 0.05), q0_err
+
+
+def test_gp_bo_recovers_known_optimum(objective, tmp_path):
+    cfg = _cfg(space="stiffness_rest", num_initial=10, budget=60, num_restarts=4, raw_samples=256)
+    res = run_bo(objective, BOX, cfg, tmp_path)
+    assert res.n_evaluations == 60
+    _assert_recovered(res.theta)
+
+
+def test_composite_bo_recovers_known_optimum_on_the_default_box_in_20_evaluations(tmp_path):
+    """Per-group part GPs in (K, c = K q0): the whole default box, where one GP on J fails at 100 evaluations."""
+    ro = synthetic_rollout(10, 4.0, 100.0, theta_star=THETA_STAR, amplitude=[0.4] * 6, seed=1)
+    box = default_bounds()
+    obj = RolloutObjective(ro, box, alpha=20.0, energy_model="joule")
+    cfg = _cfg(model="composite", space="stiffness_preload", num_initial=10, budget=20)
+    res = run_bo(obj, box, cfg, tmp_path)
+    assert res.n_evaluations == 20 and res.history[-1]["model"] == "composite"
+    assert {"robust_max_knee", "energy_hip_roll"} <= set(res.history[0]["parts"])
+    _assert_recovered(res.theta)
+
+
+def test_composite_bo_refuses_an_objective_without_group_parts(tmp_path):
+    def f(theta: torch.Tensor) -> torch.Tensor:
+        return ((BOX.to_unit(theta) - 0.3) ** 2).sum(-1)
+
+    with pytest.raises(BOError, match="bo.model=composite needs the replay objective"):
+        run_bo(f, BOX, _cfg(model="composite"), tmp_path)
+    pooled = RolloutObjective(synthetic_rollout(2, 1.0, 100.0, seed=0), BOX, robust_mode="pooled")
+    with pytest.raises(BOError, match="robust_mode=per_joint"):
+        run_bo(pooled, BOX, _cfg(model="composite"), tmp_path / "pooled")
 
 
 def test_history_and_outputs(objective, tmp_path):
@@ -75,7 +104,7 @@ def test_history_and_outputs(objective, tmp_path):
     r = hist[-1]
     np.testing.assert_allclose(r["theta_paper"][:3], -np.asarray(r["theta"][:3]))
     assert r["fit_time_s"] > 0 and r["acq_time_s"] > 0 and {"robust_max", "energy"} <= set(r["parts"])
-    np.testing.assert_allclose(BOX.from_unit(np.asarray(r["theta_unit"])), r["theta"])
+    np.testing.assert_allclose(SearchSpace(BOConfig.space, BOX).to_theta(np.asarray(r["theta_unit"])), r["theta"])
     doc = json.loads((tmp_path / THETA_FILE).read_text())
     assert doc["evaluations"] == 9 and doc["added_mass"] == 3.0 and doc["model"] == "gp"
     assert doc["cost"] == pytest.approx(res.cost) == pytest.approx(min(x["cost"] for x in hist))
@@ -122,6 +151,8 @@ def test_resume_refuses_changed_settings(objective, tmp_path):
         run_bo(objective, BOX, _cfg(budget=6, seed=1), tmp_path)
     with pytest.raises(BOError, match="other design bounds"):
         run_bo(objective, default_bounds(), _cfg(budget=6), tmp_path)
+    with pytest.raises(BOError, match=r"bo\.space='stiffness_preload', now 'stiffness_rest'"):
+        run_bo(objective, BOX, _cfg(budget=6, space="stiffness_rest"), tmp_path)
     assert json.loads((tmp_path / CONFIG_FILE).read_text())["pinned"]["seed"] == 0
 
 

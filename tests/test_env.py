@@ -142,3 +142,31 @@ def test_symmetry_augmentation_trains_with_rsl_rl(make_cfg):
                    "legged_design.envs.symmetry:mirror_augmentation")
     summary = run_training(cfg)
     assert summary["iterations"] == 1
+
+
+@pytest.mark.parametrize("command, widens", [(0.0, True), (1.0, False)])
+def test_curricula_advance_on_the_running_interval_when_tracking_is_good(make_cfg, command, widens):
+    """Every ``curriculum_interval`` steps the curricula judge all robots' tracking since the last update (no
+    finished episode needed): a robot at rest tracks a zero command (widen) but not 1 m/s (hold)."""
+    env = LeggedEnv(make_cfg(
+        "env.num_envs=8", "env.curriculum_interval=5", "env.commands.curriculum=true",
+        f"env.commands.ranges.lin_vel_x=[{command},{command}]", "env.commands.ranges.lin_vel_y=[0,0]",
+        "env.commands.ranges.ang_vel_yaw=[0,0]", "env.commands.standing_fraction=0",
+        "env.commands.small_command_threshold=0", "env.init.base_lin_vel=0", "env.init.base_ang_vel=0",
+        "env.init.joint_pos_noise=0", "env.domain_rand.push_robots=false",
+        "env.domain_rand.added_mass_range=[0,3]", "env.domain_rand.added_mass_curriculum=true",
+        "env.domain_rand.added_mass_start=0", "env.domain_rand.added_mass_step=0.25",
+    ))
+    hi0 = env.commands_gen.lin_vel_x[1]
+    zeros = torch.zeros(env.num_envs, env.num_actions)
+    for _ in range(4):
+        env.step(zeros)
+    stats = env.curriculum_statistics()
+    assert stats["steps"] == 4 * env.num_envs and stats["fall_rate"] == 0.0
+    max_tracking = env.reward_manager.scales["tracking_lin_vel"] / env.dt
+    assert (stats["tracking"] > env.env_cfg.commands.curriculum_threshold * max_tracking) == widens
+    env.step(zeros)  # the 5th step judges the interval and starts a new one
+    assert env.curriculum_statistics()["steps"] == 0
+    step = env.env_cfg.commands.curriculum_step
+    assert env.commands_gen.lin_vel_x[1] == pytest.approx(hi0 + step if widens else hi0)
+    assert env.added_mass_hi == pytest.approx(0.25 if widens else 0.0)

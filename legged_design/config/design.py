@@ -22,7 +22,9 @@ ENERGY_MODELS: tuple[str, ...] = ("mechanical", "positive", "absolute", "joule")
 #: How the robust maximum torque is pooled over the 6 joints.
 ROBUST_MODES: tuple[str, ...] = ("per_joint", "pooled")
 #: Surrogate models of the BO loop.
-BO_MODELS: tuple[str, ...] = ("saas", "gp")
+BO_MODELS: tuple[str, ...] = ("saas", "gp", "composite")
+#: Coordinates the BO surrogate works in (:mod:`legged_design.design.search_space`).
+SEARCH_SPACES: tuple[str, ...] = ("stiffness_preload", "stiffness_rest")
 #: Torch dtypes the batched objective can run in.
 OBJECTIVE_DTYPES: tuple[str, ...] = ("float32", "float64")
 #: Joint groups sharing one (K, q0) pair through the left/right symmetry (paper Eq. 8-10).
@@ -75,7 +77,10 @@ class ObjectiveConfig:
 class BOConfig:
     """Bayesian optimisation loop (BoTorch SAAS fully Bayesian GP or standard GP, LogEI)."""
 
-    model: str = "saas"  # "saas" (SaasFullyBayesianSingleTaskGP + NUTS) or "gp" (SingleTaskGP + MAP fit)
+    model: str = "saas"  # "saas" (SaasFullyBayesianSingleTaskGP + NUTS), "gp" (SingleTaskGP + MAP fit) or
+    #                      "composite" (a GP per joint group and part of J, J composed from them; composite.py)
+    space: str = "stiffness_preload"  # surrogate coordinates: "stiffness_preload" (K, c = K q0), where J is
+    #                                   nearly convex, or "stiffness_rest" (K, q0), the paper's; search_space.py
     num_initial: int = 12  # p, size of the seeded Latin hypercube initial design (2 d for d = 6)
     budget: int = 60  # N, total number of evaluations including the initial design
     q: int = 1  # candidates per BO iteration (q = 1: analytic LogEI, q > 1: qLogEI)
@@ -221,6 +226,9 @@ def validate_bo_config(bo: Any, prefix: str = "bo") -> None:
     nv = _get(bo, "noise_variance_rel")
     if nv is not None and _finite(nv, f"{prefix}.noise_variance_rel") <= 0.0:
         raise DesignConfigError(f"{prefix}.noise_variance_rel must be > 0 or None (inferred noise)")
+    space = _get(bo, "space")
+    if space not in SEARCH_SPACES:
+        raise DesignConfigError(f"{prefix}.space = {space!r} is unknown; valid: {', '.join(SEARCH_SPACES)}")
     lo = _get(bo, "lhs_optimization")
     if lo not in (None, "random-cd", "lloyd"):
         raise DesignConfigError(f"{prefix}.lhs_optimization = {lo!r}; valid: None, 'random-cd', 'lloyd'")

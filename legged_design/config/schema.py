@@ -60,8 +60,9 @@ class CommandsConfig:
     """Planar commands with a norm below this are set to zero [m/s]."""
     curriculum: bool = True
     """legged_gym's command curriculum: widen lin_vel_x when forward tracking is good."""
-    curriculum_threshold: float = 0.8
-    """Widen when the mean tracking_lin_vel reward exceeds this fraction of its maximum."""
+    curriculum_threshold: float = 0.57
+    """Widen when the mean tracking_lin_vel reward exceeds this fraction of its maximum (legged_gym: 0.8 with
+    σ = 0.25, a mean squared velocity error of 0.056 (m/s)²; the same tolerance with σ = 0.1 is 0.57)."""
     curriculum_step: float = 0.25
     max_lin_vel_x: float = 1.5
     """Ceiling of the forward command curriculum [m/s]."""
@@ -115,8 +116,8 @@ class EnvConfig:
     """Physics substeps per policy step (0.005 s × 2 → 100 Hz policy, as in the paper)."""
     episode_length_s: float = 10.0
     curriculum_interval: int = 250
-    """Policy steps between curriculum updates, judged on the episodes finished meanwhile (0: once per
-    episode length, as legged_gym)."""
+    """Policy steps between curriculum updates, each judged on the tracking reward and falls of every robot over
+    the steps since the last one (0: once per episode length)."""
     gait_frequency: float = 1.5
     """Frequency of the gait clock [Hz] behind the ``gait_phase`` observation and ``phase_contact`` reward."""
     observations: ObservationsConfig = field(default_factory=ObservationsConfig)

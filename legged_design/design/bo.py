@@ -5,9 +5,10 @@ Loop
 1. Initial design: p points of a seeded ``scipy.stats.qmc.LatinHypercube`` in the unit cube, mapped to the
    physical box (:class:`~legged_design.design.params.DesignBounds`).
 2. Until the budget N is spent: fit a GP surrogate to :math:`(u_i, y_i = -J(\theta_i))` (inputs
-   :math:`u \in [0,1]^6`, BoTorch maximises, so J is negated; optionally log-warped, see
-   :func:`transform_costs`; outcomes standardised by ``Standardize``), then
-   maximise Log Expected Improvement over :math:`[0,1]^6` with ``optimize_acqf`` and evaluate the proposal.
+   :math:`u \in [0,1]^6` in the coordinates of ``bo.space``, see :mod:`legged_design.design.search_space`:
+   the (K, q0) box or the (K, c = K q0) wedge; BoTorch maximises, so J is negated; optionally log-warped, see
+   :func:`transform_costs`; outcomes standardised by ``Standardize``), then maximise Log Expected Improvement
+   over the feasible unit coordinates with ``optimize_acqf`` and evaluate the proposal.
 
    * ``model="saas"``: ``SaasFullyBayesianSingleTaskGP`` (Matern-5/2, sparse axis-aligned subspace prior: global
      shrinkage :math:`\tau \sim HC(0.1)`, inverse squared length-scales :math:`\rho_d \sim HC(\tau)`), fitted
@@ -46,6 +47,12 @@ import torch
 from scipy.stats import qmc
 
 from legged_design.config.design import BOConfig, DesignConfig, validate_bo_config, validate_design_config
+from legged_design.design.composite import (
+    check_composition,
+    composite_acquisition,
+    fit_composite_model,
+    parts_matrix,
+)
 from legged_design.design.params import (
     GROUP_NAMES,
     PAPER_TABLE_I,
@@ -55,13 +62,16 @@ from legged_design.design.params import (
     theta_physical_to_paper,
     theta_to_dict,
 )
+from legged_design.design.search_space import SearchSpace
 from legged_design.jsonio import to_builtin, write_json
 
 HISTORY_FILE = "history.jsonl"
 THETA_FILE = "theta.json"
 CONFIG_FILE = "bo_config.json"
 #: BOConfig fields that must agree between a run and its resume.
-_PINNED = ("model", "num_initial", "seed", "lhs_optimization")
+_PINNED = ("model", "num_initial", "seed", "lhs_optimization", "space")
+#: Value of a pinned field in a history written before the field existed.
+_PINNED_DEFAULTS = {"space": "stiffness_rest"}
 
 Objective = Callable[[torch.Tensor], Any]
 
@@ -228,8 +238,12 @@ def fit_surrogate(X: torch.Tensor, Y: torch.Tensor, cfg: BOConfig, seed: int) ->
     raise BOError(f"unknown BO model {cfg.model!r}; valid: saas, gp")
 
 
-def propose(model: Any, best_y: float, cfg: BOConfig, q: int, seed: int) -> torch.Tensor:
-    """Maximise (q)LogEI over the unit cube; returns ``(q, 6)`` unit-cube candidates."""
+def propose(model: Any, best_y: float, cfg: BOConfig, q: int, seed: int,
+            space: SearchSpace | None = None, acquisition: Any = None) -> torch.Tensor:
+    """Maximise (q)LogEI over the unit cube (and the constraints of ``space``); returns ``(q, 6)`` candidates.
+
+    ``acquisition`` replaces the (q)LogEI of ``model`` (the composite surrogate brings its own).
+    """
     from botorch.acquisition.analytic import LogExpectedImprovement
     from botorch.acquisition.logei import qLogExpectedImprovement
     from botorch.optim import optimize_acqf
@@ -237,18 +251,47 @@ def propose(model: Any, best_y: float, cfg: BOConfig, q: int, seed: int) -> torc
 
     d = len(PARAM_NAMES)
     unit = torch.stack([torch.zeros(d), torch.ones(d)]).to(torch.float64)
-    if q == 1:
+    if acquisition is not None:
+        acq = acquisition
+    elif q == 1:
         acq = LogExpectedImprovement(model, best_f=best_y)
     else:
         acq = qLogExpectedImprovement(
             model, best_f=best_y, sampler=SobolQMCNormalSampler(torch.Size([128]), seed=seed)
         )
     torch.manual_seed(seed)
+    constraints = None if space is None else space.inequality_constraints()
     cand, _ = optimize_acqf(
         acq, bounds=unit, q=q, num_restarts=int(cfg.num_restarts), raw_samples=int(cfg.raw_samples),
-        options={"seed": seed},
+        options={"seed": seed}, inequality_constraints=constraints,
     )
     return cand.detach().clamp(0.0, 1.0)
+
+
+def suggest(
+    X: torch.Tensor, costs: np.ndarray, cfg: BOConfig, q: int, seed: int, space: SearchSpace,
+    parts: np.ndarray | None = None, alpha: float = 0.0,
+) -> tuple[np.ndarray, Any, float, float]:
+    """One BO step: fit the surrogate to unit coordinates ``X (n, 6)`` and costs, maximise the acquisition.
+
+    ``parts (n, 6)`` and ``alpha`` feed the composite surrogate. Returns ``(q, 6)`` candidates, the model, and
+    the fit and acquisition seconds.
+    """
+    t0 = time.perf_counter()
+    Y = torch.as_tensor(transform_costs(costs, cfg.log_transform)).unsqueeze(-1)
+    acquisition = None
+    if cfg.model == "composite":
+        if parts is None:
+            raise BOError("bo.model=composite needs the part values of every evaluation")
+        check_composition(parts, costs, alpha)
+        model = fit_composite_model(X, torch.as_tensor(parts), cfg.noise_variance_rel, seed)
+        acquisition = composite_acquisition(model, float(np.min(costs)), alpha, seed)
+    else:
+        model = fit_surrogate(X, Y, cfg, seed)
+    fit_t = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    cand = propose(model, float(Y.max()), cfg, q, seed, space, acquisition).numpy()
+    return cand, model, fit_t, time.perf_counter() - t0
 
 
 def model_lengthscales(model: Any) -> np.ndarray | None:
@@ -329,10 +372,11 @@ def _check_config(out_dir: Path, cfg: BOConfig, bounds: DesignBounds, param_name
             if old.get(key) != current[key]:
                 raise BOError(f"{out_dir}: history was made with {key}={old.get(key)}; use a new out_dir")
         for k, v in pinned.items():
-            if old.get("pinned", {}).get(k) != v:
+            was = old.get("pinned", {}).get(k, _PINNED_DEFAULTS.get(k))
+            if was != v:
                 raise BOError(
-                    f"{out_dir}: history was made with bo.{k}={old['pinned'].get(k)!r}, now {v!r}; use the same "
-                    "setting to resume or a new out_dir"
+                    f"{out_dir}: history was made with bo.{k}={was!r}, now {v!r}; use the same setting to resume "
+                    "or a new out_dir"
                 )
         ob = old.get("bounds", {})
         if not (np.allclose(ob.get("lower", []), bounds.lower) and np.allclose(ob.get("upper", []), bounds.upper)):
@@ -389,6 +433,8 @@ def run_bo(
         if rec.get("index") != i:
             raise BOError(f"{hist_path}: record {i} has index {rec.get('index')}; the history is not contiguous")
     _check_config(out, cfg, bounds, param_names, has_history=bool(history))
+    space = SearchSpace(cfg.space, bounds)
+    alpha = _composite_alpha(objective) if cfg.model == "composite" else 0.0
     threads_before = torch.get_num_threads()
     if cfg.torch_threads > 0:
         torch.set_num_threads(int(cfg.torch_threads))
@@ -410,7 +456,7 @@ def run_bo(
 
     def record(batch_unit: np.ndarray, phase: str, iterations: Sequence[int], fit_t: float | None,
                acq_t: float | None) -> None:
-        theta = bounds.from_unit(batch_unit)
+        theta = space.to_theta(batch_unit)
         theta_t = torch.as_tensor(theta, dtype=torch.float64)
         t0 = time.perf_counter()
         c, parts = evaluate_objective(objective, theta_t)
@@ -432,7 +478,7 @@ def run_bo(
 
     try:
         # initial design: regenerate the seeded LHS and evaluate only the points still owed
-        lhs = lhs_design(cfg.num_initial, cfg.seed, len(PARAM_NAMES), cfg.lhs_optimization)
+        lhs = space.initial_design(lhs_design(cfg.num_initial, cfg.seed, len(PARAM_NAMES), cfg.lhs_optimization))
         done_init = [r for r in history if r["phase"] == "init"]
         for r in done_init:
             i = int(r["iteration"])
@@ -451,14 +497,9 @@ def run_bo(
             n = len(costs)
             seed = iteration_seed(cfg.seed, n)
             X = torch.as_tensor(np.stack(X_unit), dtype=torch.float64)
-            Y = torch.as_tensor(transform_costs(np.asarray(costs), cfg.log_transform)).unsqueeze(-1)
-            t0 = time.perf_counter()
-            model = fit_surrogate(X, Y, cfg, seed)
-            fit_t = time.perf_counter() - t0
-            t0 = time.perf_counter()
             q = min(cfg.q, cfg.budget - n)
-            cand = propose(model, float(Y.max()), cfg, q, seed).numpy()
-            acq_t = time.perf_counter() - t0
+            parts = parts_matrix(history) if cfg.model == "composite" else None
+            cand, model, fit_t, acq_t = suggest(X, np.asarray(costs), cfg, q, seed, space, parts, alpha)
             if writer is not None:
                 writer.add_scalar("BO/fit_time_s", fit_t, n)
                 writer.add_scalar("BO/acq_time_s", acq_t, n)
@@ -474,6 +515,14 @@ def run_bo(
             writer.close()
         torch.set_num_threads(threads_before)
     return _result(out, history, cfg.model)
+
+
+def _composite_alpha(objective: Objective) -> float:
+    """alpha of an objective whose J composes from per-group parts, else a one-line error."""
+    if not getattr(objective, "separable_groups", False) or not hasattr(objective, "alpha"):
+        raise BOError("bo.model=composite needs the replay objective with the per-joint robust max "
+                      "(design.objective.robust_mode=per_joint); use bo.model=saas or gp for this objective")
+    return float(objective.alpha)
 
 
 def _best(history: Sequence[Mapping[str, Any]]) -> int:
@@ -526,16 +575,14 @@ def time_bo_iteration(objective: Objective, bounds: DesignBounds, bo_cfg: BOConf
                       seed: int = 0) -> dict[str, float]:
     """Seconds of one BO iteration (fit + acquisition) with n observed LHS points (no persistence)."""
     cfg = _coerce_bo_config(bo_cfg)
-    u = lhs_design(n, seed + 12345, len(PARAM_NAMES))
-    c, _ = evaluate_objective(objective, torch.as_tensor(bounds.from_unit(u)))
-    X = torch.as_tensor(u)
-    Y = torch.as_tensor(transform_costs(c, cfg.log_transform)).unsqueeze(-1)
-    t0 = time.perf_counter()
-    model = fit_surrogate(X, Y, cfg, iteration_seed(seed, n))
-    fit_t = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    propose(model, float(Y.max()), cfg, 1, iteration_seed(seed, n))
-    acq_t = time.perf_counter() - t0
+    space = SearchSpace(cfg.space, bounds)
+    u = space.initial_design(lhs_design(n, seed + 12345, len(PARAM_NAMES)))
+    c, part_rows = evaluate_objective(objective, torch.as_tensor(space.to_theta(u)))
+    parts, alpha = None, 0.0
+    if cfg.model == "composite":
+        alpha = _composite_alpha(objective)
+        parts = parts_matrix([{"index": i, "parts": p} for i, p in enumerate(part_rows)])
+    _, _, fit_t, acq_t = suggest(torch.as_tensor(u), c, cfg, 1, iteration_seed(seed, n), space, parts, alpha)
     return {"n": n, "fit_s": fit_t, "acq_s": acq_t, "total_s": fit_t + acq_t}
 
 

@@ -73,6 +73,7 @@ from scipy.stats import qmc
 
 from legged_design.config.design import ENERGY_MODELS, ROBUST_MODES, ObjectiveConfig
 from legged_design.design.params import (
+    GROUP_NAMES,
     JOINT_GROUP,
     JOINT_NAMES,
     NUM_JOINTS,
@@ -347,9 +348,16 @@ class RolloutObjective:
         return self.breakdown(theta).cost
 
     def parts(self, theta: Any) -> dict[str, torch.Tensor]:
-        """``{"cost", "robust_max", "energy"}`` tensors ``(B,)``, the form the BO loop records."""
+        """``{"cost", "robust_max", "energy"}`` and per joint group ``robust_max_<group>`` (max over the group's
+        joints) and ``energy_<group>`` (their sum): tensors ``(B,)``, the form the BO loop records. With the
+        per-joint robust max, ``cost = max_g robust_max_g + alpha sum_g energy_g`` (:attr:`separable_groups`)."""
         b = self.breakdown(theta)
-        return {"cost": b.cost, "robust_max": b.robust_max, "energy": b.energy}
+        out = {"cost": b.cost, "robust_max": b.robust_max, "energy": b.energy}
+        group = torch.as_tensor(JOINT_GROUP)
+        for g, name in enumerate(GROUP_NAMES):
+            out[f"robust_max_{name}"] = b.robust_max_joint[:, group == g].max(dim=-1).values
+            out[f"energy_{name}"] = b.energy_joint[:, group == g].sum(dim=-1)
+        return out
 
     @property
     def separable_groups(self) -> bool:

@@ -11,7 +11,8 @@ class CommandGenerator:
     """Holds ``commands`` (N, 3) and, in heading mode, ``heading`` (N,).
 
     The forward range ``lin_vel_x`` starts at the configured range and, with the curriculum on, widens by
-    ``curriculum_step`` each time the mean forward-tracking reward of finished episodes exceeds
+    ``curriculum_step`` each time the mean forward-tracking reward over the last curriculum interval (every
+    robot, every step; see :meth:`~legged_design.envs.legged_env.LeggedEnv._update_curricula`) exceeds
     ``curriculum_threshold`` of its maximum, up to ``max_lin_vel_x`` (the mechanism the max-velocity stage uses).
     """
 
@@ -76,7 +77,7 @@ class CommandGenerator:
             self.commands[:, 2] = torch.clamp(0.5 * err, *self.cfg.ranges.ang_vel_yaw)
 
     def update_curriculum(self, mean_tracking: float, max_tracking: float) -> None:
-        """Widen the forward range when tracking of finished episodes is good (legged_gym)."""
+        """Widen the forward range when the mean tracking reward beats the threshold (legged_gym's rule)."""
         if not self.cfg.curriculum or max_tracking <= 0:
             return
         if mean_tracking > self.cfg.curriculum_threshold * max_tracking:

@@ -144,9 +144,11 @@ class LeggedEnv(VecEnv):
         self.gait_phase = torch.zeros(n)
         """Phase φ ∈ [0, 1) of a gait clock at ``env.gait_frequency``, random at reset (an observation term)."""
         self.num_diverged = 0
-        self._finished_tracking: list[float] = []
         self._metric_logs: list[tuple[dict[str, float], int]] = []
-        self._finished_falls: list[float] = []
+        # curricula judge the running interval: tracking reward summed over all robots and steps, and falls
+        self._cur_tracking = 0.0
+        self._cur_falls = 0
+        self._cur_steps = 0
 
         self.reward_cfg = _plain(cfg.rewards, RewardsConfig)
         self.reward_manager = RewardManager(
@@ -237,8 +239,9 @@ class LeggedEnv(VecEnv):
             self.reset_idx(reset_ids)
         if len(diverged):
             extras["log"]["Sim/diverged"] = float(len(diverged))
+        self._accumulate_curricula(diverged)
         interval = int(self.env_cfg.curriculum_interval) or self.max_episode_length
-        if self.common_step_counter % interval == 0 and self._finished_tracking:
+        if self.common_step_counter % interval == 0 and self._cur_steps:
             self._update_curricula()
         self.last_actions = actions
         self.last_joint_vel = self.joint_vel.clone()
@@ -389,11 +392,6 @@ class LeggedEnv(VecEnv):
         log = self.reward_manager.pop_episode_sums(ids, self.episode_length_s)
         log["Episode_Termination/fall"] = float(self.terminated[ids].float().mean())
         log["Episode_Termination/time_out"] = float(self.time_outs[ids].float().mean())
-        # curricula: judge full episodes only
-        full = ids[self.time_outs[ids] | self.terminated[ids]]
-        if "tracking_lin_vel" in self.reward_manager.scales and len(full):
-            self._finished_tracking.append(log["rew_tracking_lin_vel"])
-            self._finished_falls.append(log["Episode_Termination/fall"])
         log["Curriculum/max_lin_vel_x"] = self.commands_gen.lin_vel_x[1]
         log["Curriculum/max_added_mass"] = self.added_mass_hi
         self._metric_logs.append((log, len(ids)))
@@ -418,11 +416,43 @@ class LeggedEnv(VecEnv):
         self.added_mass_hi = float(state["added_mass_hi"])
         self.common_step_counter = int(state["common_step_counter"])
 
+    def _accumulate_curricula(self, diverged: np.ndarray) -> None:
+        value = self.reward_manager.step_values.get("tracking_lin_vel")
+        if value is None:
+            return
+        ok = torch.ones(self.num_envs, dtype=torch.bool)
+        if len(diverged):
+            ok[torch.as_tensor(diverged)] = False
+        self._cur_tracking += float(value[ok].sum())
+        self._cur_falls += int((self.terminated & ok).sum())
+        self._cur_steps += int(ok.sum())
+
+    def curriculum_statistics(self) -> dict[str, float]:
+        """Statistics of the running curriculum interval, as :meth:`_update_curricula` judges them.
+
+        ``tracking``: mean ``tracking_lin_vel`` reward per second over every robot and step of the interval
+        (its maximum is the term's scale); ``fall_rate``: falls per robot-episode-length of time, i.e. the
+        fraction of episodes that would end in a fall at this rate.
+        """
+        steps = max(self._cur_steps, 1)
+        return {
+            "tracking": self._cur_tracking / (steps * self.dt),
+            "fall_rate": self._cur_falls * self.max_episode_length / steps,
+            "steps": float(self._cur_steps),
+        }
+
     def _update_curricula(self) -> None:
-        tracking = float(np.mean(self._finished_tracking))
-        falls = float(np.mean(self._finished_falls))
-        self._finished_tracking.clear()
-        self._finished_falls.clear()
+        """Widen the forward command range and the added mass when the last interval tracked well.
+
+        legged_gym judges the episodes that ended since the last update; with synchronised resets and
+        ``episode_length_s`` = 10 s that is one judgement per 1000 policy steps, so a 200-iteration fine-tune
+        widens its range at most 4 times. Judging the running interval (every robot, every step) makes the
+        pace set by ``curriculum_interval`` alone; it stays self-limiting, since a range the policy cannot
+        track lowers the reward and stops the growth.
+        """
+        stats = self.curriculum_statistics()
+        self._cur_tracking, self._cur_falls, self._cur_steps = 0.0, 0, 0
+        tracking, falls = stats["tracking"], stats["fall_rate"]
         max_tracking = self.reward_manager.scales["tracking_lin_vel"] / self.dt  # per second
         self.commands_gen.update_curriculum(tracking, max_tracking)
         dr = self.env_cfg.domain_rand

@@ -38,6 +38,8 @@ class RewardManager:
         self.only_positive = only_positive
         names = list(self.scales) + [f"pbrs_{n}" for n in self.shaping.names]
         self.episode_sums = {n: torch.zeros(num_envs) for n in names}
+        self.step_values: dict[str, torch.Tensor] = {}
+        """Weighted value of each term on the last step, ``(num_envs,)`` (read by the curricula)."""
 
     def before_step(self, env: Any) -> None:
         self.shaping.cache(env)
@@ -51,6 +53,7 @@ class RewardManager:
             value = REWARD_TERMS[name](env) * weight
             total += value
             self.episode_sums[name] += value
+            self.step_values[name] = value
         for name, value in self.shaping.shaping(env, done).items():
             total += value
             self.episode_sums[f"pbrs_{name}"] += value

@@ -1,0 +1,107 @@
+r"""Composite (grey-box) surrogate: one small GP per joint group and part of J, and J composed from them.
+
+With the per-joint robust maximum the replay cost has a known outer structure,
+
+.. math:: J(\theta) = \max_g M_g(K_g, c_g) + \alpha \sum_g E_g(K_g, c_g), \qquad g \in
+          \{\text{hip roll}, \text{hip pitch}, \text{knee}\},
+
+where :math:`M_g` is the robust max of the group's two joints and :math:`E_g` their energy, each a function of
+the group's two parameters only, and every evaluation returns all six parts (``RolloutObjective.parts``).
+Modelling the parts instead of J (Bayesian optimisation of composite functions, Astudillo & Frazier, ICML 2019)
+replaces one GP on a kinked 6-D function by six GPs on smooth 2-D functions, each learning from every
+evaluation. Expected improvement is then taken of J itself: ``qLogExpectedImprovement`` with a
+``GenericMCObjective`` that composes J from joint posterior samples of the six parts.
+
+Each part GP is BoTorch's ``SingleTaskGP`` (dimension-scaled priors, MAP fit) with its kernel restricted to the
+group's two unit coordinates (``active_dims``), outcomes standardised, a fixed small noise (the replay cost is
+deterministic). The coordinates are those of ``bo.space``; both spaces keep group g in columns g and 3 + g.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import torch
+
+from legged_design.design.params import GROUP_NAMES
+
+#: Part names an evaluation must carry, in model-output order: robust maxima, then energies.
+COMPOSITE_PARTS: tuple[str, ...] = tuple(f"robust_max_{g}" for g in GROUP_NAMES) + tuple(
+    f"energy_{g}" for g in GROUP_NAMES
+)
+_NG = len(GROUP_NAMES)
+
+
+class CompositeError(ValueError):
+    """The objective does not provide what the composite surrogate needs (one-line message)."""
+
+
+def compose_cost(parts: torch.Tensor, alpha: float) -> torch.Tensor:
+    """J from part values ``(..., 6)`` ordered as :data:`COMPOSITE_PARTS`."""
+    return parts[..., :_NG].max(dim=-1).values + alpha * parts[..., _NG:].sum(dim=-1)
+
+
+def parts_matrix(records: Sequence[Mapping[str, Any]]) -> np.ndarray:
+    """``(n, 6)`` part values of history records (``record["parts"]``); raises naming a missing part."""
+    rows = []
+    for r in records:
+        p = r.get("parts", {})
+        missing = [k for k in COMPOSITE_PARTS if k not in p]
+        if missing:
+            raise CompositeError(
+                f"evaluation {r.get('index')} has no part {missing[0]!r}; bo.model=composite needs the replay "
+                "objective's per-group parts (design.objective.robust_mode=per_joint), use saas or gp otherwise"
+            )
+        rows.append([float(p[k]) for k in COMPOSITE_PARTS])
+    return np.asarray(rows, dtype=np.float64)
+
+
+def check_composition(parts: np.ndarray, costs: np.ndarray, alpha: float) -> None:
+    """Raise unless the recorded costs equal J composed from the recorded parts."""
+    J = compose_cost(torch.as_tensor(parts), alpha).numpy()
+    err = np.abs(J - costs) / np.maximum(np.abs(costs), 1e-9)
+    if err.size and float(err.max()) > 1e-6:
+        i = int(np.argmax(err))
+        raise CompositeError(
+            f"evaluation {i}: J = {costs[i]:.6g} but max robust max + alpha x energy of its parts = {J[i]:.6g}; "
+            "bo.model=composite needs J = max_g M_g + alpha sum_g E_g (robust_mode=per_joint)"
+        )
+
+
+def fit_composite_model(X: torch.Tensor, parts: torch.Tensor, noise_variance_rel: float | None, seed: int) -> Any:
+    """``ModelListGP`` of six part GPs on unit coordinates ``X (n, 6)``, part values ``(n, 6)``."""
+    from botorch.fit import fit_gpytorch_mll
+    from botorch.models import ModelListGP, SingleTaskGP
+    from botorch.models.transforms.outcome import Standardize
+    from botorch.models.utils.gpytorch_modules import get_covar_module_with_dim_scaled_prior
+    from gpytorch.mlls import ExactMarginalLogLikelihood
+
+    torch.manual_seed(seed)
+    models = []
+    for k in range(parts.shape[-1]):
+        g = k % _NG
+        y = parts[:, k : k + 1]
+        yvar = None
+        if noise_variance_rel is not None:
+            var = float(y.var()) if y.shape[0] > 1 else 1.0
+            yvar = torch.full_like(y, float(noise_variance_rel) * max(var, 1e-12))
+        covar = get_covar_module_with_dim_scaled_prior(ard_num_dims=2, active_dims=[g, _NG + g])
+        m = SingleTaskGP(X, y, train_Yvar=yvar, covar_module=covar, outcome_transform=Standardize(m=1))
+        fit_gpytorch_mll(ExactMarginalLogLikelihood(m.likelihood, m))
+        models.append(m)
+    return ModelListGP(*models)
+
+
+def composite_acquisition(model: Any, best_cost: float, alpha: float, seed: int, mc_samples: int = 256) -> Any:
+    """qLogEI of ``-J`` composed from the part posteriors (maximised by ``optimize_acqf``)."""
+    from botorch.acquisition.logei import qLogExpectedImprovement
+    from botorch.acquisition.objective import GenericMCObjective
+    from botorch.sampling import SobolQMCNormalSampler
+
+    objective = GenericMCObjective(lambda Z, X=None: -compose_cost(Z, alpha))
+    return qLogExpectedImprovement(
+        model, best_f=-float(best_cost), objective=objective,
+        sampler=SobolQMCNormalSampler(torch.Size([mc_samples]), seed=seed),
+    )
