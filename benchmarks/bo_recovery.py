@@ -51,7 +51,7 @@ def first_recovery(X: np.ndarray, y: np.ndarray) -> int | None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, default=Path("runs/bo_recovery"))
-    ap.add_argument("--models", nargs="+", default=["saas", "gp"])
+    ap.add_argument("--models", nargs="+", default=["saas", "gp", "composite"])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--budget", type=int, default=30)
     ap.add_argument("--num-initial", type=int, default=10)

@@ -85,7 +85,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--budget", type=int, default=40)
     ap.add_argument("--num-initial", type=int, default=10)
-    ap.add_argument("--methods", nargs="+", default=["saas", "gp", "random", "grid"],
+    ap.add_argument("--methods", nargs="+", default=["saas", "gp", "composite", "random", "grid"],
                     help="saas, gp, composite (in bo.space's default, (K, c = K q0)), saas_rest, gp_rest, "
                          "composite_rest (in (K, q0)), random, grid")
     ap.add_argument("--dense-points", type=int, default=16384)

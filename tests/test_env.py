@@ -170,3 +170,16 @@ def test_curricula_advance_on_the_running_interval_when_tracking_is_good(make_cf
     step = env.env_cfg.commands.curriculum_step
     assert env.commands_gen.lin_vel_x[1] == pytest.approx(hi0 + step if widens else hi0)
     assert env.added_mass_hi == pytest.approx(0.25 if widens else 0.0)
+
+
+@pytest.mark.parametrize("fraction", [0.0, 0.5])
+def test_a_widened_forward_range_keeps_a_fraction_of_commands_in_the_initial_range(make_cfg, fraction):
+    env = LeggedEnv(make_cfg("env.num_envs=4000", "env.commands.ranges.lin_vel_x=[0,1]",
+                             f"env.commands.curriculum_base_fraction={fraction}", "env.commands.standing_fraction=0"))
+    gen = env.commands_gen
+    gen.lin_vel_x = [0.0, 4.0]  # as if the curriculum had widened it
+    gen.resample(torch.arange(env.num_envs))
+    in_initial = float((gen.commands[:, 0] <= 1.0).float().mean())
+    assert in_initial == pytest.approx(0.25 + 0.75 * fraction, abs=0.03)  # uniform on [0, 4] puts 1/4 below 1
+    with pytest.raises(ValueError, match="curriculum_base_fraction=1.5 must lie in"):
+        LeggedEnv(make_cfg("env.num_envs=2", "env.commands.curriculum_base_fraction=1.5"))

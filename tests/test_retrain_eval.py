@@ -72,6 +72,7 @@ def test_retrain_variants_and_velocity_protocol(make_cfg, tmp_path):
         assert {"pea", "baseline", "gain_percent"} <= set(row)
     curve = result["runs"]["pea_s0"]["masses"]["0.0"]["curve"]
     assert [c["vx_cmd"] for c in curve] == [0.0, 0.2, 0.4]
+    assert isinstance(result["runs"]["pea_s0"]["masses"]["0.0"]["censored_by_v_max"], bool)
     saved = json.loads((tmp_path / "run" / "eval" / "velocity.json").read_text())
     assert saved["paper"]["gain_percent"] == pytest.approx(19.11)
 

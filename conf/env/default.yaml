@@ -20,6 +20,7 @@ commands:
   curriculum_threshold: 0.57  # legged_gym's 0.8 at σ = 0.25 allows a mean squared error of 0.056 (m/s)²; the
   #                              same tolerance at σ = 0.1 is exp(-0.056/0.1) = 0.57 (0.8 stalled at 1.55 m/s)
   curriculum_step: 0.25
+  curriculum_base_fraction: 0.25   # forward commands still drawn from ranges.lin_vel_x (keeps slow walking)
   max_lin_vel_x: 1.5
   min_lin_vel_x: -0.5
 init:

@@ -64,6 +64,10 @@ class CommandsConfig:
     """Widen when the mean tracking_lin_vel reward exceeds this fraction of its maximum (legged_gym: 0.8 with
     σ = 0.25, a mean squared velocity error of 0.056 (m/s)²; the same tolerance with σ = 0.1 is 0.57)."""
     curriculum_step: float = 0.25
+    curriculum_base_fraction: float = 0.25
+    """Fraction of resampled forward commands drawn from the initial ``ranges.lin_vel_x`` however far the
+    curriculum has widened it: without it, policies pushed to 3.8 m/s forgot slow walking (85-100 % falls at
+    0-0.4 m/s)."""
     max_lin_vel_x: float = 1.5
     """Ceiling of the forward command curriculum [m/s]."""
     min_lin_vel_x: float = -1.0

@@ -28,6 +28,8 @@ class CommandGenerator:
             lo, hi = getattr(r, name)
             if lo > hi:
                 raise ValueError(f"env.commands.ranges.{name}=[{lo}, {hi}]: lower bound above upper bound")
+        if not 0.0 <= float(cfg.curriculum_base_fraction) <= 1.0:
+            raise ValueError(f"env.commands.curriculum_base_fraction={cfg.curriculum_base_fraction} must lie in [0, 1]")
         self.lin_vel_x = [float(r.lin_vel_x[0]), float(r.lin_vel_x[1])]
         self.fixed: torch.Tensor | None = None
 
@@ -52,9 +54,13 @@ class CommandGenerator:
             self.commands[ids] = self.fixed[ids]
             return
         n, r = len(ids), self.cfg.ranges
+        vx = self._uniform(n, *self.lin_vel_x)
+        base = torch.rand(n, generator=self.gen) < self.cfg.curriculum_base_fraction
+        if base.any():  # keep training the initial range once the curriculum has widened it
+            vx[base] = self._uniform(int(base.sum()), *r.lin_vel_x)
         cmd = torch.stack(
             [
-                self._uniform(n, *self.lin_vel_x),
+                vx,
                 self._uniform(n, *r.lin_vel_y),
                 self._uniform(n, *r.ang_vel_yaw),
             ],

@@ -186,6 +186,10 @@ def build_report(cfg: DictConfig) -> Path:
             rows.append(row + [r.get("gain_percent"), paired.get("mean"), paired.get("ci95")])
         doc.table(["mass [kg]", "baseline [m/s]", "± 95 %", "seeds", "PEA [m/s]", "± 95 %", "seeds", "gain %",
                    "paired gain %", "± 95 %"], rows)
+        censored = sum(r.get(v, {}).get("censored_seeds", 0) for r in vel["table"] for v in ("baseline", "pea"))
+        if censored:
+            doc.p(f"Warning: {censored} policy sweeps still walked at the top command "
+                  f"{vel['protocol']['v_max']} m/s; their maxima are lower bounds (raise velocity.v_max).")
         p = vel["paper"]
         doc.p(f"Paper: {p['baseline_m_s']} → {p['pea_m_s']} m/s (+{p['gain_percent']} %), the baseline at no added "
               "mass, the PEA policy's mass not stated; converged curriculum velocities after 10 000 iterations. "
@@ -211,8 +215,16 @@ def build_report(cfg: DictConfig) -> Path:
               f"J = {closed['replay_prediction']['cost']:.4g}.")
         rows = [[f"unchanged policy, {k}", v["cost"], v["robust_max"], v["energy"], v["fall_rate"]]
                 for k, v in closed["unchanged_policy"].items()]
-        rows += [[f"retrained {k}", v["cost"], v["robust_max"], v["energy"], v["fall_rate"]]
-                 for k, v in closed.get("retrained_policies", {}).items()]
+        retrained = closed.get("retrained_policies", {})
+        if "retrained_summary" in closed:  # {mass: {policy: parts}}
+            rows += [[f"retrained {k}, +{float(m):g} kg", v["cost"], v["robust_max"], v["energy"], v["fall_rate"]]
+                     for m, at_mass in retrained.items() for k, v in at_mass.items()]
+        else:  # written before the per-mass layout
+            rows += [[f"retrained {k}", v["cost"], v["robust_max"], v["energy"], v["fall_rate"]]
+                     for k, v in retrained.items()]
+        for m, variants in closed.get("retrained_summary", {}).items():
+            rows += [[f"mean of {variant}, +{float(m):g} kg", *(st[key][0] for key in ("cost", "robust_max",
+                      "energy", "fall_rate"))] for variant, st in variants.items()]
         doc.table(["policy, spring", "J", "robust max of τ_m [N·m]", "energy E [W]", "fall rate"], rows)
     else:
         doc.missing("closed-loop check", "make closed-loop")

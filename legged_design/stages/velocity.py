@@ -51,10 +51,16 @@ def velocity_sweep(train_dir: Path, vc: Any, torch_threads: int = 0) -> dict[str
             rows.append({"vx_cmd": float(v), "vx_mean": s["vx_mean"], "fall_rate": s["fall_rate"],
                          "vx_abs_error": s["vx_abs_error"]})
         ok = [r for r in rows if r["fall_rate"] <= vc.max_fall_rate and np.isfinite(r["vx_mean"])]
+        # the top command qualifying means the sweep, not the policy, set the maximum: flag it
+        censored = bool(rows and ok and ok[-1] is rows[-1] and max(r["vx_mean"] for r in ok) == rows[-1]["vx_mean"])
+        if censored:
+            print(f"[velocity] warning: {train_dir.name} at +{float(mass):g} kg still walks at the top command "
+                  f"{commands[-1]:g} m/s; raise velocity.v_max for an uncensored maximum")
         result["masses"][str(float(mass))] = {
             "curve": rows,
             # no command with few enough falls: the policy cannot walk reliably at this mass, 0 m/s
             "max_velocity": max((r["vx_mean"] for r in ok), default=0.0),
+            "censored_by_v_max": censored,
         }
     curriculum = train_dir / "curriculum.json"
     if curriculum.is_file():
@@ -78,7 +84,9 @@ def evaluate_velocity(cfg: DictConfig) -> dict[str, Any]:
         for variant in cfg.retrain.variants:
             values = [runs[f"{variant}_s{s}"]["masses"][key]["max_velocity"] for s in cfg.retrain.seeds]
             mean, ci, count = mean_ci95(np.array(values))
-            row[variant] = {"max_velocity_mean": mean, "ci95": ci, "seeds": count, "per_seed": values}
+            row[variant] = {"max_velocity_mean": mean, "ci95": ci, "seeds": count, "per_seed": values,
+                            "censored_seeds": sum(bool(runs[f"{variant}_s{s}"]["masses"][key].get("censored_by_v_max"))
+                                                  for s in cfg.retrain.seeds)}
         if "pea" in row and "baseline" in row:
             b, p = row["baseline"]["max_velocity_mean"], row["pea"]["max_velocity_mean"]
             row["gain_percent"] = 100.0 * (p - b) / b if b and np.isfinite(b) and b > 0 else float("nan")
@@ -96,7 +104,7 @@ def evaluate_velocity(cfg: DictConfig) -> dict[str, Any]:
     for row in table:
         parts = [f"{v}: {row[v]['max_velocity_mean']:.3f} ± {row[v]['ci95']:.3f} m/s" for v in cfg.retrain.variants]
         print(f"[velocity] +{row['added_mass']:g} kg: " + ", ".join(parts)
-              + (f", gain {row.get('gain_percent', float('nan')):+.1f} %" if "gain_percent" in row else ""))
+              + (f", gain {row['gain_percent']:+.1f} %" if np.isfinite(row.get("gain_percent", np.nan)) else ""))
     return result
 
 
