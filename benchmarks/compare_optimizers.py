@@ -132,7 +132,11 @@ def main() -> None:
                                warmup_steps=args.warmup, num_samples=args.samples, thinning=args.thinning,
                                num_restarts=args.restarts, raw_samples=args.raw_samples, progress=False,
                                tensorboard=False)
-                costs = run_bo(objective, bounds, cfg, args.out / f"{method}_seed{seed}").costs
+                res = run_bo(objective, bounds, cfg, args.out / f"{method}_seed{seed}")
+                costs = res.costs
+                # from the history, so that a run resumed from finished histories reports the original cost
+                history_wall = sum(float(r.get(k) or 0.0) for r in res.history
+                                   for k in ("eval_time_s", "fit_time_s", "acq_time_s"))
             elif method == "random":
                 costs = random_search(objective, bounds, args.budget, seed=seed).costs
             elif method == "grid":
@@ -140,7 +144,7 @@ def main() -> None:
                                      order_seed=seed).costs
             else:
                 raise SystemExit(f"unknown method {method!r}; valid: {', '.join(BO_METHODS)}, random, grid")
-            wall[method].append(time.perf_counter() - t0)
+            wall[method].append(history_wall if method in BO_METHODS else time.perf_counter() - t0)
             runs[method].append(np.asarray(costs))
             print(f"seed {seed} {method:>6}: best J {np.min(costs[: args.budget]):.6g} at budget "
                   f"{args.budget}, reach 1 %: {evaluations_to_reach(costs, target)}, {wall[method][-1]:.1f} s")

@@ -45,7 +45,7 @@ class _Doc:
     def table(self, header: list[str], rows: list[list[Any]]) -> None:
         def fmt(v: Any) -> str:
             if isinstance(v, float):
-                return "nan" if v != v else f"{v:.4g}"
+                return "–" if v != v else f"{v:.4g}"  # NaN: no value (e.g. a gain over a 0 m/s baseline)
             return "–" if v is None else str(v)
 
         cells = "".join(f"<th>{html.escape(h)}</th>" for h in header)
@@ -210,9 +210,11 @@ def build_report(cfg: DictConfig) -> Path:
     closed = _load(root / "eval" / "closed_loop.json")
     doc.h(2, "6. Closed-loop design check")
     if closed:
-        doc.p(f"J of the design {closed['design']} measured in closed loop at +{closed['added_mass']:g} kg (the "
-              f"motor torque the policy really produced with the springs acting), beside the replay prediction "
-              f"J = {closed['replay_prediction']['cost']:.4g}.")
+        doc.p(f"J of the design {closed['design']} measured in closed loop (the motor torque the policy really "
+              f"produced with the springs acting): the policy the design was optimised on at "
+              f"+{closed['added_mass']:g} kg, beside the replay prediction J = "
+              f"{closed['replay_prediction']['cost']:.4g}, and the retrained policies at each listed mass (a policy "
+              "that falls covers only the samples before its fall).")
         rows = [[f"unchanged policy, {k}", v["cost"], v["robust_max"], v["energy"], v["fall_rate"]]
                 for k, v in closed["unchanged_policy"].items()]
         retrained = closed.get("retrained_policies", {})
