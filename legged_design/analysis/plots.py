@@ -72,8 +72,8 @@ def plot_torques(run: PolicyRun, path: Path, title: str, torque_limit: float) ->
 def draw_training_curves(ax: Any, curves: dict[str, list[dict]], key: str, ylabel: str,
                          x_key: str = "iteration") -> None:
     """Mean ± std over seeds of ``key`` per iteration on ``ax``, one band per group (e.g. PBRS vs baseline)."""
-    for (label, runs), color in zip(curves.items(), ("tab:blue", "tab:orange", "tab:green", "tab:red"),
-                                    strict=False):
+    for i, (label, runs) in enumerate(curves.items()):
+        color = f"C{i % 10}"
         series = [np.array([r.get(key, np.nan) for r in run], dtype=float) for run in runs if run]
         if not series:
             continue

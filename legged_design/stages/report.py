@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import html
 import json
+import re
 import shutil
 from pathlib import Path
 from typing import Any
@@ -85,10 +86,12 @@ def _load(path: Path) -> Any:
 def _training_curves(root: Path, out: Path) -> Path | None:
     from legged_design.analysis.plots import plot_training_curves
 
-    runs = {}
+    # one band per recipe, seeds pooled: retrain/pea_s0..2 -> "retrain/pea" (n = 3)
+    runs: dict[str, list[list[dict]]] = {}
     for progress in sorted(root.glob("**/progress.jsonl")):
-        label = str(progress.parent.relative_to(root))
-        runs[label] = [[json.loads(line) for line in progress.read_text().splitlines() if line.strip()]]
+        label = re.sub(r"_s\d+$", "", str(progress.parent.relative_to(root)))
+        runs.setdefault(label, []).append(
+            [json.loads(line) for line in progress.read_text().splitlines() if line.strip()])
     if not runs:
         return None
     return plot_training_curves(runs, "mean_episode_reward", out / "training_curves.png", "mean episode reward",
