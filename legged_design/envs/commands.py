@@ -55,8 +55,10 @@ class CommandGenerator:
             return
         n, r = len(ids), self.cfg.ranges
         vx = self._uniform(n, *self.lin_vel_x)
-        base = torch.rand(n, generator=self.gen) < self.cfg.curriculum_base_fraction
-        if base.any():  # keep training the initial range once the curriculum has widened it
+        if self.lin_vel_x != list(r.lin_vel_x) and self.cfg.curriculum_base_fraction > 0:
+            # keep training the initial range once the curriculum has widened it (no extra draws before that,
+            # so a run without curriculum keeps its random stream)
+            base = torch.rand(n, generator=self.gen) < self.cfg.curriculum_base_fraction
             vx[base] = self._uniform(int(base.sum()), *r.lin_vel_x)
         cmd = torch.stack(
             [

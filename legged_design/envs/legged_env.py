@@ -418,7 +418,7 @@ class LeggedEnv(VecEnv):
 
     def _accumulate_curricula(self, diverged: np.ndarray) -> None:
         value = self.reward_manager.step_values.get("tracking_lin_vel")
-        if value is None:
+        if value is None or not (self.env_cfg.commands.curriculum or self.env_cfg.domain_rand.added_mass_curriculum):
             return
         ok = torch.ones(self.num_envs, dtype=torch.bool)
         if len(diverged):

@@ -52,7 +52,7 @@ def velocity_sweep(train_dir: Path, vc: Any, torch_threads: int = 0) -> dict[str
                          "vx_abs_error": s["vx_abs_error"]})
         ok = [r for r in rows if r["fall_rate"] <= vc.max_fall_rate and np.isfinite(r["vx_mean"])]
         # the top command qualifying means the sweep, not the policy, set the maximum: flag it
-        censored = bool(rows and ok and ok[-1] is rows[-1] and max(r["vx_mean"] for r in ok) == rows[-1]["vx_mean"])
+        censored = bool(ok) and ok[-1] is rows[-1]
         if censored:
             print(f"[velocity] warning: {train_dir.name} at +{float(mass):g} kg still walks at the top command "
                   f"{commands[-1]:g} m/s; raise velocity.v_max for an uncensored maximum")
