@@ -31,11 +31,13 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from legged_design.errors import InputError
+
 CONTROL_TYPES = ("P", "V", "T", "S")
 BASE_LAWS = ("T", "P")
 
 
-class ControlError(ValueError):
+class ControlError(InputError, ValueError):
     """A control configuration or input is invalid."""
 
 

@@ -12,11 +12,12 @@ from omegaconf import DictConfig, OmegaConf
 from rsl_rl.runners import OnPolicyRunner
 
 from legged_design.envs.legged_env import LeggedEnv
+from legged_design.errors import InputError
 
 _CKPT = re.compile(r"model_(\d+)\.pt$")
 
 
-class CheckpointError(FileNotFoundError):
+class CheckpointError(InputError, FileNotFoundError):
     """No usable checkpoint where one was expected."""
 
 

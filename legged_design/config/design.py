@@ -17,6 +17,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from legged_design.errors import InputError
+
 #: Names of the energy models understood by :mod:`legged_design.design.objective`.
 ENERGY_MODELS: tuple[str, ...] = ("mechanical", "positive", "absolute", "joule")
 #: How the robust maximum torque is pooled over the 6 joints.
@@ -31,7 +33,7 @@ OBJECTIVE_DTYPES: tuple[str, ...] = ("float32", "float64")
 GROUP_NAMES: tuple[str, ...] = ("hip_roll", "hip_pitch", "knee")
 
 
-class DesignConfigError(ValueError):
+class DesignConfigError(InputError, ValueError):
     """A design configuration value is invalid (the message names the field and the fix)."""
 
 

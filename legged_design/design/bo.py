@@ -63,6 +63,7 @@ from legged_design.design.params import (
     theta_to_dict,
 )
 from legged_design.design.search_space import SearchSpace
+from legged_design.errors import InputError
 from legged_design.jsonio import to_builtin, write_json
 
 HISTORY_FILE = "history.jsonl"
@@ -76,7 +77,7 @@ _PINNED_DEFAULTS = {"space": "stiffness_rest"}
 Objective = Callable[[torch.Tensor], Any]
 
 
-class BOError(RuntimeError):
+class BOError(InputError, RuntimeError):
     """The BO loop cannot proceed (inconsistent history, objective failure, ...)."""
 
 

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from legged_design.design.params import GROUP_NAMES
+from legged_design.errors import InputError
 
 #: Part names an evaluation must carry, in model-output order: robust maxima, then energies.
 COMPOSITE_PARTS: tuple[str, ...] = tuple(f"robust_max_{g}" for g in GROUP_NAMES) + tuple(
@@ -34,7 +35,7 @@ COMPOSITE_PARTS: tuple[str, ...] = tuple(f"robust_max_{g}" for g in GROUP_NAMES)
 _NG = len(GROUP_NAMES)
 
 
-class CompositeError(ValueError):
+class CompositeError(InputError, ValueError):
     """The objective does not provide what the composite surrogate needs (one-line message)."""
 
 

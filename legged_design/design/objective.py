@@ -83,9 +83,10 @@ from legged_design.design.params import (
     theta_to_joint,
 )
 from legged_design.design.rollout_file import Rollout
+from legged_design.errors import InputError
 
 
-class ObjectiveError(ValueError):
+class ObjectiveError(InputError, ValueError):
     """Invalid objective settings (one-line message)."""
 
 

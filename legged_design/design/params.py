@@ -36,6 +36,8 @@ from typing import Any, TypeVar
 import numpy as np
 import torch
 
+from legged_design.errors import InputError
+
 JOINT_NAMES: tuple[str, ...] = ("FL_HAA", "FL_HFE", "FL_KFE", "FR_HAA", "FR_HFE", "FR_KFE")
 GROUP_NAMES: tuple[str, ...] = ("hip_roll", "hip_pitch", "knee")
 PARAM_NAMES: tuple[str, ...] = (
@@ -63,7 +65,7 @@ PAPER_TABLE_I: dict[float, dict[str, tuple[float, float]]] = {
 }
 
 
-class DesignParamError(ValueError):
+class DesignParamError(InputError, ValueError):
     """A design vector, bound or design dictionary is malformed (one-line message)."""
 
 

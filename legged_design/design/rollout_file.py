@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from legged_design.design.params import JOINT_NAMES, NUM_JOINTS, theta_to_joint
+from legged_design.errors import InputError
 from legged_design.jsonio import to_builtin
 
 REQUIRED_FIELDS: tuple[str, ...] = ("q", "qd", "tau", "dt", "joint_names", "added_mass")
@@ -47,7 +48,7 @@ OPTIONAL_CHANNELS: dict[str, int] = {"contact": 2, "base_lin_vel": 3, "base_ang_
 OPTIONAL_SCALARS: tuple[str, ...] = ("torque_limit_recorded", "motor_torque_limit")
 
 
-class RolloutFormatError(ValueError):
+class RolloutFormatError(InputError, ValueError):
     """A roll-out file does not follow the format (the one-line message names the field and the fix)."""
 
 

@@ -29,11 +29,12 @@ import torch
 
 from legged_design.config.design import SEARCH_SPACES
 from legged_design.design.params import DesignBounds
+from legged_design.errors import InputError
 
 _NG = 3  # joint groups: theta = (K_1..3, q0_1..3)
 
 
-class SearchSpaceError(ValueError):
+class SearchSpaceError(InputError, ValueError):
     """Unknown search space (one-line message)."""
 
 

@@ -28,6 +28,8 @@ from typing import TYPE_CHECKING
 
 import torch
 
+from legged_design.errors import InputError
+
 if TYPE_CHECKING:
     from legged_design.envs.legged_env import LeggedEnv
 
@@ -102,7 +104,7 @@ OBS_TERMS: dict[str, ObsTerm] = {
 }
 
 
-class ObservationError(KeyError):
+class ObservationError(InputError, KeyError):
     def __str__(self) -> str:  # KeyError quotes its message; this one is a sentence
         return str(self.args[0])
 

@@ -18,13 +18,14 @@ from typing import Any
 import numpy as np
 
 from legged_design.control import ControlError, check_spring
+from legged_design.errors import InputError
 from legged_design.robots.description import RobotDescription
 
 #: Design group → (joint-name suffix, whether the right leg's rest angle is mirrored).
 JOINT_GROUPS = {"hip_roll": ("HAA", True), "hip_pitch": ("HFE", False), "knee": ("KFE", False)}
 
 
-class SpringFileError(ValueError):
+class SpringFileError(InputError, ValueError):
     """A spring design file is missing or malformed."""
 
 

@@ -6,11 +6,12 @@ from typing import Any
 
 import torch
 
+from legged_design.errors import InputError
 from legged_design.rewards.pbrs import PotentialShaping, RewardConfigError
 from legged_design.rewards.terms import REWARD_TERMS
 
 
-class NonFiniteRewardError(FloatingPointError):
+class NonFiniteRewardError(InputError, FloatingPointError):
     """A reward term produced NaN or Inf."""
 
 

@@ -19,10 +19,11 @@ from typing import Any
 
 import torch
 
+from legged_design.errors import InputError
 from legged_design.rewards.terms import REWARD_TERMS, STATEFUL
 
 
-class RewardConfigError(KeyError):
+class RewardConfigError(InputError, KeyError):
     def __str__(self) -> str:
         return str(self.args[0])
 

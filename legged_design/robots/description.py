@@ -13,11 +13,13 @@ import mujoco
 import numpy as np
 import yaml
 
+from legged_design.errors import InputError
+
 #: Directory holding the bundled robot models (``resources/robots/<name>/``).
 ROBOTS_DIR = Path(__file__).resolve().parents[2] / "resources" / "robots"
 
 
-class RobotDescriptionError(ValueError):
+class RobotDescriptionError(InputError, ValueError):
     """A robot description (MJCF or its YAML) is missing or inconsistent."""
 
 

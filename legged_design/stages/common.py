@@ -15,6 +15,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from legged_design.config import CONF_DIR
+from legged_design.errors import InputError
 from legged_design.jsonio import write_json  # noqa: F401 - re-exported for the stages
 
 
@@ -28,7 +29,7 @@ def stage_main(func: Callable[[DictConfig], Any]) -> Callable[[], Any]:
     def _main(cfg: DictConfig) -> Any:
         try:
             return func(cfg)
-        except (FileNotFoundError, ValueError, KeyError, FloatingPointError) as err:
+        except InputError as err:
             if os.environ.get("LEGGED_DESIGN_DEBUG"):
                 raise
             print(f"error: {err}", file=sys.stderr)
