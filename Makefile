@@ -7,7 +7,7 @@ NAME ?= default
 PRESET ?= quick
 ARGS ?=
 PY := $(VENV)/bin/python
-RUN := $(PY) -m legged_design
+RUN := $(PY) -m legged_design.stages
 OVR := name=$(NAME) preset=$(PRESET) $(ARGS)
 
 .PHONY: help install test test-all lint bench bench-env bench-objective compare-rewards train play eval-walk tensorboard \

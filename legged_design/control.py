@@ -32,6 +32,7 @@ import mujoco
 import numpy as np
 
 from legged_design.errors import InputError
+from legged_design.robots.description import RobotDescriptionError, match_joints
 
 CONTROL_TYPES = ("P", "V", "T", "S")
 BASE_LAWS = ("T", "P")
@@ -129,19 +130,10 @@ def make_control_law(
         raise ControlError(f"control.torque_limit={torque_limit} must be positive")
 
     def per_joint(values: dict[str, float], what: str) -> np.ndarray:
-        out = np.full(len(joint_names), np.nan)
-        for key, value in values.items():
-            hits = [i for i, n in enumerate(joint_names) if key in n]
-            if not hits:
-                raise ControlError(f"control.{what} key {key!r} matches no joint of {list(joint_names)}")
-            for i in hits:
-                if not np.isnan(out[i]):
-                    raise ControlError(f"control.{what}: joint {joint_names[i]} is matched by two keys")
-                out[i] = float(value)
-        missing = [joint_names[i] for i in np.flatnonzero(np.isnan(out))]
-        if missing:
-            raise ControlError(f"control.{what} gives no value for joint(s) {missing}")
-        return out
+        try:
+            return match_joints(values, joint_names, f"control.{what}")
+        except RobotDescriptionError as err:
+            raise ControlError(str(err)) from None
 
     return ControlLaw(
         control_type=control_type,

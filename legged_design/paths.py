@@ -125,3 +125,11 @@ class RunPaths:
     @property
     def report(self) -> Path:
         return self.root / "report"
+
+
+def retrain_theta_file(cfg: Any) -> Path:
+    """The design file that retraining and the closed-loop checks use: ``retrain.theta_file`` when set, else the
+    replay design at ``retrain.design_mass``."""
+    if cfg.retrain.theta_file:
+        return Path(str(cfg.retrain.theta_file))
+    return RunPaths.of(cfg).theta(float(cfg.retrain.design_mass))

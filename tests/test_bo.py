@@ -14,16 +14,16 @@ from legged_design.design.bo import (
     HISTORY_FILE,
     THETA_FILE,
     BOError,
-    build_table1,
     lhs_design,
-    optimize_rollout,
     read_history,
     run_bo,
 )
 from legged_design.design.objective import RolloutObjective
 from legged_design.design.params import DesignBounds, default_bounds, dict_to_theta
-from legged_design.design.rollout_file import rollout_path, save_rollout, synthetic_rollout
+from legged_design.design.rollout_file import save_rollout, synthetic_rollout
 from legged_design.design.search_space import SearchSpace
+from legged_design.paths import RunPaths
+from legged_design.stages.optimize import build_table1, optimize_rollout
 
 THETA_STAR = np.array([0.8, 1.2, 1.0, 0.2, 0.5, -0.8])
 #: A box around the synthetic gait (rest angles within about 0.6 rad of the swing) so that a small budget suffices.
@@ -190,7 +190,7 @@ def test_saas_model_runs_and_logs_lengthscales(objective, tmp_path):
 
 def test_optimize_rollout_end_to_end_and_table1(tmp_path):
     ro = synthetic_rollout(4, 1.0, 100.0, theta_star=THETA_STAR, residual=0.1, added_mass=3.0, seed=2)
-    path = save_rollout(rollout_path(tmp_path / "run", 3.0), ro, meta={"checkpoint": "none"})
+    path = save_rollout(RunPaths(tmp_path / "run").rollout(3.0), ro, meta={"checkpoint": "none"})
     cfg = DesignConfig(added_mass=3.0, grid_resolution=6)
     cfg.bo = _cfg(budget=7)
     res = optimize_rollout(path, cfg, tmp_path / "design" / "3")
@@ -203,5 +203,5 @@ def test_optimize_rollout_end_to_end_and_table1(tmp_path):
     assert "-1.8602" in md and "| 4 |" in md  # paper's 3 kg knee k* next to ours; no paper row for 4 kg
     assert csv_path.read_text().splitlines()[0].startswith("added_mass,hip_roll_K")
     cfg.added_mass = 2.0
-    with pytest.raises(BOError, match="recorded with 3.0"):
+    with pytest.raises(BOError, match="recorded with 3 kg"):
         optimize_rollout(path, cfg, tmp_path / "design" / "2")

@@ -154,10 +154,10 @@ def _cfg(**changes) -> DesignConfig:
 @pytest.mark.parametrize(
     "changes, match",
     [
-        ({"bounds__knee__K_min": 3.0}, r"bounds\.knee\.K_min = 3\.0 must be < bounds\.knee\.K_max"),
+        ({"bounds__knee__K_min": 3.0}, r"^design\.bounds\.knee\.K_min = 3\.0 must be < design\.bounds\.knee\.K_max"),
         ({"bounds__hip_roll__q0_min": 2.0}, r"bounds\.hip_roll\.q0_min = 2\.0 must be <"),
         ({"bounds__hip_pitch__K_min": -1.0}, r"bounds\.hip_pitch\.K_min = -1\.0 is negative"),
-        ({"bo__budget": 5}, r"bo\.budget = 5 is smaller than bo\.num_initial = 12"),
+        ({"bo__budget": 5}, r"design\.bo\.budget = 5 is smaller than design\.bo\.num_initial = 12"),
         ({"objective__energy_model": "heat"}, r"energy_model = 'heat' is unknown; valid: mechanical"),
         ({"bo__model": "tpe"}, r"bo\.model = 'tpe' is unknown"),
         ({"objective__robust_quantile": 1.5}, r"robust_quantile = 1\.5 must lie in"),

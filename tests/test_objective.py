@@ -21,12 +21,11 @@ from legged_design.design.rollout_file import (
     RolloutFormatError,
     load_rollout,
     read_sidecar,
-    rollout_filename,
-    rollout_path,
     save_rollout,
     synthetic_rollout,
     validate_rollout,
 )
+from legged_design.paths import RunPathError, RunPaths, rollout_filename
 
 THETA_STAR = np.array([0.8, 1.2, 1.0, 0.2, 0.5, -0.8])
 
@@ -165,8 +164,8 @@ def test_rollout_filename_helpers(tmp_path):
     assert rollout_filename(3) == "mass_3.npz"
     assert rollout_filename(3.0) == "mass_3.npz"
     assert rollout_filename(1.5) == "mass_1.5.npz"
-    assert rollout_path(tmp_path, 2.0) == tmp_path / "rollouts" / "mass_2.npz"
-    with pytest.raises(RolloutFormatError, match="added mass"):
+    assert RunPaths(tmp_path).rollout(2.0) == tmp_path / "rollouts" / "mass_2.npz"
+    with pytest.raises(RunPathError, match="added mass"):
         rollout_filename(-1.0)
 
 
@@ -174,7 +173,7 @@ def test_save_load_round_trip_with_sidecar(tmp_path, noisy_rollout):
     ro = noisy_rollout.subset(np.arange(noisy_rollout.num_robots))  # a copy: the fixture is shared
     ro.extras["contact"] = np.zeros((ro.num_robots, ro.num_samples, 2), dtype=bool)
     ro.extras["motor_torque_limit"] = 2.7
-    path = save_rollout(rollout_path(tmp_path, 3.0), ro, meta={"checkpoint": "train/model_2.pt", "seed": 1})
+    path = save_rollout(RunPaths(tmp_path).rollout(3.0), ro, meta={"checkpoint": "train/model_2.pt", "seed": 1})
     back = load_rollout(path)
     np.testing.assert_array_equal(back.valid, ro.valid)
     np.testing.assert_array_equal(back.q[ro.valid], ro.q[ro.valid])

@@ -37,10 +37,11 @@ def test_pipeline_runs_every_stage_and_resumes(make_cfg):
 
 
 def test_pipeline_killed_mid_stage_resumes_without_redoing_finished_stages(tmp_path):
-    """SIGKILL the real ``python -m legged_design.pipeline`` process while it retrains, run it again: the finished
-    stages are skipped untouched, the killed stage resumes from its checkpoints, and the pipeline completes."""
+    """SIGKILL the real ``python -m legged_design.stages.pipeline`` process while it retrains, run it again: the
+    finished stages are skipped untouched, the killed stage resumes from its checkpoints, and the pipeline
+    completes."""
     root = tmp_path / "run"
-    cmd = [sys.executable, "-m", "legged_design.pipeline", "preset=tiny", f"run_dir={root}",
+    cmd = [sys.executable, "-m", "legged_design.stages.pipeline", "preset=tiny", f"run_dir={root}",
            "design.masses=[3.0]", "rollout.masses=[0.0,3.0]", "retrain.design_mass=3.0",
            "retrain.max_iterations=400", "retrain.variants=[pea]"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}

@@ -8,7 +8,8 @@ from pathlib import Path
 from omegaconf import OmegaConf
 
 from legged_design.design.rollout_file import load_rollout, read_sidecar
-from legged_design.stages.rollout import mass_policy_dir, record_rollouts, recorded_policy_dir
+from legged_design.paths import RunPaths
+from legged_design.stages.rollout import record_rollouts
 from legged_design.stages.train import run_training
 
 
@@ -18,14 +19,14 @@ def test_one_policy_per_mass_fine_tuned_lightest_first_and_skipped_when_done(mak
     root = Path(cfg.run_dir)
     summary = record_rollouts(cfg)
     assert summary["policy_per_mass"]
-    for mass, parent in ((1.0, root / "train"), (2.0, mass_policy_dir(root, 1.0))):
-        d = mass_policy_dir(root, mass)
-        assert recorded_policy_dir(root, mass) == d
+    for mass, parent in ((1.0, root / "train"), (2.0, RunPaths(root).mass_policy(1.0))):
+        d = RunPaths(root).mass_policy(mass)
+        assert RunPaths(root).recorded_policy(mass) == d
         saved = OmegaConf.load(d / "config.yaml")
         assert Path(saved.train.init_checkpoint).parent == parent  # each mass starts from the lighter one
         assert list(saved.env.domain_rand.added_mass_range) == [mass, mass]
         assert json.loads((d / "summary.json").read_text())["iterations"] == 2
-    assert recorded_policy_dir(root, 0.0) == root / "train"
+    assert RunPaths(root).recorded_policy(0.0) == root / "train"
     for mass in (0.0, 1.0, 2.0):
         path = root / "rollouts" / f"mass_{mass:g}.npz"
         ro = load_rollout(path)

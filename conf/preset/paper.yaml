@@ -9,7 +9,7 @@ train:
   actor: {hidden_dims: [512, 256, 128]}
   critic: {hidden_dims: [512, 256, 128]}
 design:
-  bo: {budget: 400, num_initial: 20}
+  bo: {model: saas, budget: 400, num_initial: 20}   # the paper's surrogate: SAAS GP, NUTS, EI
 retrain:
   max_iterations: 10000
   seeds: [0, 1, 2]

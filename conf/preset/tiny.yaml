@@ -17,7 +17,7 @@ rollout:
   duration_s: 0.5
   settle_s: 0.1
 design:
-  bo: {model: gp, budget: 6, num_initial: 4, num_restarts: 2, raw_samples: 32}
+  bo: {model: composite, budget: 6, num_initial: 4, num_restarts: 2, raw_samples: 32}
 retrain:
   max_iterations: 1
 velocity:

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from hydra.core.config_store import ConfigStore
 
 from legged_design.config.schema import Config
+from legged_design.resources import CONF_DIR
 
-#: The ``conf/`` directory of the project.
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+__all__ = ["CONF_DIR", "register_configs"]
 
 
 def register_configs() -> None:

@@ -18,19 +18,20 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from legged_design.errors import InputError
+from legged_design.robots.description import DEFAULT_ROBOT, robot_spec
 
 #: Names of the energy models understood by :mod:`legged_design.design.objective`.
 ENERGY_MODELS: tuple[str, ...] = ("mechanical", "positive", "absolute", "joule")
 #: How the robust maximum torque is pooled over the 6 joints.
 ROBUST_MODES: tuple[str, ...] = ("per_joint", "pooled")
-#: Surrogate models of the BO loop.
-BO_MODELS: tuple[str, ...] = ("saas", "gp", "composite")
+#: Surrogate models of the BO loop (:data:`legged_design.design.bo.surrogates.SURROGATES`).
+BO_MODELS: tuple[str, ...] = ("composite", "composite_fb", "saas", "gp")
 #: Coordinates the BO surrogate works in (:mod:`legged_design.design.search_space`).
 SEARCH_SPACES: tuple[str, ...] = ("stiffness_preload", "stiffness_rest")
+#: Joint groups sharing one (K, q0) pair (paper Eq. 8-10), from the design robot's ``robot.yaml``.
+GROUP_NAMES: tuple[str, ...] = robot_spec(DEFAULT_ROBOT).spring_group_names
 #: Torch dtypes the batched objective can run in.
 OBJECTIVE_DTYPES: tuple[str, ...] = ("float32", "float64")
-#: Joint groups sharing one (K, q0) pair through the left/right symmetry (paper Eq. 8-10).
-GROUP_NAMES: tuple[str, ...] = ("hip_roll", "hip_pitch", "knee")
 
 
 class DesignConfigError(InputError, ValueError):
@@ -65,9 +66,6 @@ class ObjectiveConfig:
     robust_quantile: float = 0.99  # quantile of |tau_m| used as the robust maximum (drops <= 1 % spikes)
     robust_mode: str = "per_joint"  # "per_joint": quantile per joint, then max over joints; "pooled": one
     #                                 quantile over all 6 joints' samples
-    winding_resistance: float = 0.2324751  # R [Ohm], Bolt phase (phase-neutral) resistance, for "joule"
-    torque_constant: float = 0.025  # K_t [N m/A] on the motor side (ODRI convention, tau_motor = K_t i)
-    gear_ratio: float = 9.0  # N, joint torque = N K_t i
     joule_factor: float = 1.0  # multiplies R i^2; 1.5 gives 3-phase copper loss for amplitude-invariant i_q
     dtype: str = "float32"  # torch dtype of the heavy batched parts; linear sufficient statistics are float64
     chunk_size: int = 256  # designs evaluated together, bounds the temporary memory (~ chunk * samples)
@@ -77,10 +75,12 @@ class ObjectiveConfig:
 
 @dataclass
 class BOConfig:
-    """Bayesian optimisation loop (BoTorch SAAS fully Bayesian GP or standard GP, LogEI)."""
+    """Bayesian optimisation loop: surrogate, search space, initial design, acquisition and NUTS settings."""
 
-    model: str = "saas"  # "saas" (SaasFullyBayesianSingleTaskGP + NUTS), "gp" (SingleTaskGP + MAP fit) or
-    #                      "composite" (a GP per joint group and part of J, J composed from them; composite.py)
+    model: str = "composite"  # "composite" (a MAP GP per joint group and part of J, J composed from them),
+    #                           "composite_fb" (the same with fully Bayesian part GPs fitted by NUTS),
+    #                           "saas" (the paper's SaasFullyBayesianSingleTaskGP + NUTS on J) or "gp"
+    #                           (SingleTaskGP + MAP fit on J); see design/bo/surrogates.py
     space: str = "stiffness_preload"  # surrogate coordinates: "stiffness_preload" (K, c = K q0), where J is
     #                                   nearly convex, or "stiffness_rest" (K, q0), the paper's; search_space.py
     num_initial: int = 12  # p, size of the seeded Latin hypercube initial design (2 d for d = 6)
@@ -91,19 +91,19 @@ class BOConfig:
     num_samples: int = 128  # NUTS samples kept before thinning (BoTorch recommends >= 128)
     thinning: int = 16  # keep every n-th NUTS sample: num_samples / thinning GP hyperparameter sets
     max_tree_depth: int = 6  # NUTS maximum tree depth
-    jax_clear_every: int = 8  # call jax.clear_caches() after every n-th SAAS fit (0: never); each fit leaves
-    #                           ~230 MB and ~1000 memory maps of compiled code behind (bo.fit_surrogate)
+    jax_clear_every: int = 8  # call jax.clear_caches() after every n-th NUTS fit (0: never); each fit leaves
+    #                           compiled code and memory maps behind (design/bo/surrogates.py: nuts_fit)
     num_restarts: int = 10  # L-BFGS-B restarts of the acquisition optimiser
     raw_samples: int = 512  # Sobol points scored to pick the restarts
     noise_variance_rel: float | None = 1e-5  # fixed noise variance relative to Var(y); None: infer noise
-    log_transform: bool = True  # model y = -log(J - min J + s) (J spans decades over the box; see bo.py)
+    log_transform: bool = True  # model y = -log(J - min J + s) (J spans decades over the box; surrogates.py)
     lhs_optimization: str | None = None  # scipy LatinHypercube optimization ("random-cd", "lloyd" or None)
     eval_batch_size: int = 1  # initial-design points per objective call (each persisted after its call)
     progress: bool = True  # tqdm progress bar with the best J so far
     tensorboard: bool = True  # write BO/* scalars to <out_dir>/tensorboard
     resume: bool = True  # continue from <out_dir>/history.jsonl; False refuses a non-empty history
-    torch_threads: int = 1  # torch threads inside the loop (restored after); GP algebra at n <= 400 is fastest
-    #                        on one thread, 2 threads on 2 busy cores were 10-30x slower; 0 leaves it as is
+    torch_threads: int = 1  # torch threads inside the loop (restored after): small GP algebra runs fastest on
+    #                        one thread, and more threads contend with the simulator; 0 leaves it as is
 
 
 @dataclass
@@ -189,9 +189,8 @@ def validate_objective_config(obj: Any, prefix: str = "objective") -> None:
         raise DesignConfigError(f"{prefix}.robust_quantile = {qt} must lie in (0, 1]")
     if _finite(_get(obj, "alpha"), f"{prefix}.alpha") < 0.0:
         raise DesignConfigError(f"{prefix}.alpha must be >= 0")
-    for name in ("winding_resistance", "torque_constant", "gear_ratio", "joule_factor"):
-        if _finite(_get(obj, name), f"{prefix}.{name}") <= 0.0:
-            raise DesignConfigError(f"{prefix}.{name} must be > 0")
+    if _finite(_get(obj, "joule_factor"), f"{prefix}.joule_factor") <= 0.0:
+        raise DesignConfigError(f"{prefix}.joule_factor must be > 0")
     dtype = _get(obj, "dtype")
     if dtype not in OBJECTIVE_DTYPES:
         raise DesignConfigError(f"{prefix}.dtype = {dtype!r} is unknown; valid: {', '.join(OBJECTIVE_DTYPES)}")
@@ -236,25 +235,25 @@ def validate_bo_config(bo: Any, prefix: str = "bo") -> None:
         raise DesignConfigError(f"{prefix}.lhs_optimization = {lo!r}; valid: None, 'random-cd', 'lloyd'")
 
 
-def validate_design_config(cfg: Any) -> None:
+def validate_design_config(cfg: Any, prefix: str = "design") -> None:
     """Validate a whole :class:`DesignConfig`; raises :class:`DesignConfigError` with a one-line message."""
     am = _get(cfg, "added_mass")
-    if am is not None and _finite(am, "added_mass") < 0.0:
-        raise DesignConfigError(f"added_mass = {am} must be >= 0 kg")
-    validate_bounds_config(_get(cfg, "bounds"))
-    validate_objective_config(_get(cfg, "objective"))
-    validate_bo_config(_get(cfg, "bo"))
+    if am is not None and _finite(am, f"{prefix}.added_mass") < 0.0:
+        raise DesignConfigError(f"{prefix}.added_mass = {am} must be >= 0 kg")
+    validate_bounds_config(_get(cfg, "bounds"), f"{prefix}.bounds")
+    validate_objective_config(_get(cfg, "objective"), f"{prefix}.objective")
+    validate_bo_config(_get(cfg, "bo"), f"{prefix}.bo")
     if int(_get(cfg, "grid_resolution")) < 2:
-        raise DesignConfigError("grid_resolution must be >= 2")
+        raise DesignConfigError(f"{prefix}.grid_resolution must be >= 2")
     if int(_get(cfg, "dense_points")) < 1:
-        raise DesignConfigError("dense_points must be >= 1")
+        raise DesignConfigError(f"{prefix}.dense_points must be >= 1")
     if int(_get(cfg, "dense_polish_starts")) < 0:
-        raise DesignConfigError("dense_polish_starts must be >= 0")
+        raise DesignConfigError(f"{prefix}.dense_polish_starts must be >= 0")
     if int(_get(cfg, "random_budget")) < 1:
-        raise DesignConfigError("random_budget must be >= 1")
+        raise DesignConfigError(f"{prefix}.random_budget must be >= 1")
     cl = _get(cfg, "closed_loop")
     for name in ("robots", "candidates"):
         if int(_get(cl, name)) < 1:
-            raise DesignConfigError(f"closed_loop.{name} = {_get(cl, name)} must be >= 1")
-    if _finite(_get(cl, "duration_s"), "closed_loop.duration_s") <= 0.0:
-        raise DesignConfigError("closed_loop.duration_s must be > 0 s")
+            raise DesignConfigError(f"{prefix}.closed_loop.{name} = {_get(cl, name)} must be >= 1")
+    if _finite(_get(cl, "duration_s"), f"{prefix}.closed_loop.duration_s") <= 0.0:
+        raise DesignConfigError(f"{prefix}.closed_loop.duration_s must be > 0 s")

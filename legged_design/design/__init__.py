@@ -1,9 +1,10 @@
 """PEA design optimisation on recorded roll-outs: parameters, cost, BO loop, baselines, figures.
 
-Submodules: :mod:`.params` (theta <-> joints, bounds, conventions, Table I), :mod:`.rollout_file` (roll-out
-format), :mod:`.objective` (batched J), :mod:`.bo` (BO loop, persistence, Table I equivalent),
-:mod:`.baselines` (grid, random, dense reference) and :mod:`.plots`. Importing this package does not import
-BoTorch or JAX; :mod:`.bo` does so lazily.
+Submodules: :mod:`.params` (theta <-> joints, bounds, conventions, design files, Table I), :mod:`.rollout_file`
+(roll-out format), :mod:`.objective` (batched J), :mod:`.search_space` (surrogate coordinates),
+:mod:`.composite` (per-part surrogate maths), :mod:`.bo` (history, surrogates, loop), :mod:`.baselines` (grid,
+random, dense reference) and :mod:`.plots`. Importing this package does not import BoTorch or JAX; the
+surrogates do so lazily.
 """
 
 from legged_design.design.params import (
@@ -22,8 +23,6 @@ from legged_design.design.rollout_file import (
     Rollout,
     RolloutFormatError,
     load_rollout,
-    rollout_filename,
-    rollout_path,
     save_rollout,
 )
 
@@ -39,8 +38,6 @@ __all__ = [
     "dict_to_theta",
     "load_rollout",
     "paper_table_theta",
-    "rollout_filename",
-    "rollout_path",
     "save_rollout",
     "theta_to_dict",
     "theta_to_joint",

@@ -35,7 +35,7 @@ Dense reference optimum
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,10 +45,8 @@ import torch
 from scipy.optimize import minimize
 from scipy.stats import qmc
 
-from legged_design.design.bo import evaluate_objective
+from legged_design.design.objective import Objective, evaluate_objective
 from legged_design.design.params import GROUP_NAMES, JOINT_GROUP, DesignBounds
-
-Objective = Callable[[torch.Tensor], Any]
 
 
 def _costs(objective: Objective, theta: np.ndarray, batch: int = 4096) -> np.ndarray:

@@ -19,7 +19,7 @@ deterministic). The coordinates are those of ``bo.space``; both spaces keep grou
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -71,10 +71,19 @@ def check_composition(parts: np.ndarray, costs: np.ndarray, alpha: float) -> Non
         )
 
 
-def fit_composite_model(X: torch.Tensor, parts: torch.Tensor, noise_variance_rel: float | None, seed: int) -> Any:
-    """``ModelListGP`` of six part GPs on unit coordinates ``X (n, 6)``, part values ``(n, 6)``."""
+def fit_composite_model(X: torch.Tensor, parts: torch.Tensor, noise_variance_rel: float | None, seed: int,
+                        nuts: Callable[[Any, int], Any] | None = None) -> Any:
+    """``ModelListGP`` of six part GPs on unit coordinates ``X (n, 6)``, part values ``(n, 6)``.
+
+    Without ``nuts`` each part is a MAP-fitted ``SingleTaskGP`` whose kernel sees the group's two coordinates
+    (``active_dims``). With ``nuts`` (a callable fitting a fully Bayesian model in place, given the model and the
+    part index) each part is a ``FullyBayesianSingleTaskGP`` that sees them through a ``FilterFeatures`` input
+    transform; the list is then an ensemble over the MCMC samples, which every part must share in number.
+    """
     from botorch.fit import fit_gpytorch_mll
     from botorch.models import ModelListGP, SingleTaskGP
+    from botorch.models.fully_bayesian import FullyBayesianSingleTaskGP
+    from botorch.models.transforms.input import FilterFeatures
     from botorch.models.transforms.outcome import Standardize
     from botorch.models.utils.gpytorch_modules import get_covar_module_with_dim_scaled_prior
     from gpytorch.mlls import ExactMarginalLogLikelihood
@@ -88,9 +97,16 @@ def fit_composite_model(X: torch.Tensor, parts: torch.Tensor, noise_variance_rel
         if noise_variance_rel is not None:
             var = float(y.var()) if y.shape[0] > 1 else 1.0
             yvar = torch.full_like(y, float(noise_variance_rel) * max(var, 1e-12))
-        covar = get_covar_module_with_dim_scaled_prior(ard_num_dims=2, active_dims=[g, _NG + g])
-        m = SingleTaskGP(X, y, train_Yvar=yvar, covar_module=covar, outcome_transform=Standardize(m=1))
-        fit_gpytorch_mll(ExactMarginalLogLikelihood(m.likelihood, m))
+        if nuts is None:
+            covar = get_covar_module_with_dim_scaled_prior(ard_num_dims=2, active_dims=[g, _NG + g])
+            m = SingleTaskGP(X, y, train_Yvar=yvar, covar_module=covar, outcome_transform=Standardize(m=1))
+            fit_gpytorch_mll(ExactMarginalLogLikelihood(m.likelihood, m))
+        else:
+            m = FullyBayesianSingleTaskGP(
+                X, y, train_Yvar=yvar, outcome_transform=Standardize(m=1),
+                input_transform=FilterFeatures(feature_indices=torch.tensor([g, _NG + g])),
+            )
+            nuts(m, k)
         models.append(m)
     return ModelListGP(*models)
 

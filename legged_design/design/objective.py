@@ -41,8 +41,8 @@ Cost
     theta only through :math:`\Delta U` at the ends of each robot's record, i.e. hardly at all.
   - ``positive``: :math:`\sum_k \max(W_k, 0)`, negative work dissipated, not regenerated.
   - ``absolute``: :math:`\sum_k |W_k|`, braking costs as much as driving.
-  - ``joule``: copper loss :math:`\sum_k \int \rho R\, (\tau_m / (K_t N))^2 dt` with winding resistance R
-    (Bolt phase resistance 0.2324751 Ohm), motor torque constant :math:`K_t` = 0.025 N m/A, gear ratio N = 9, and
+  - ``joule``: copper loss :math:`\sum_k \int \rho R\, (\tau_m / (K_t N))^2 dt` with the phase resistance R,
+    motor torque constant :math:`K_t` and gear ratio N of the robot description (``robot.yaml``), and
     ``joule_factor`` :math:`\rho` (1: :math:`R i^2` with the driver's current i = tau/(K_t N); 1.5 gives the
     3-phase copper loss for amplitude-invariant dq currents). The integral within a step uses the linearly
     interpolated q (exact quadratic, :math:`\int_0^1 (A + Bs)^2 ds = A^2 + AB + B^2/3`). This is the
@@ -63,7 +63,7 @@ samples to a few times m per interval before a ``topk``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -73,6 +73,7 @@ from scipy.stats import qmc
 
 from legged_design.config.design import ENERGY_MODELS, ROBUST_MODES, ObjectiveConfig
 from legged_design.design.params import (
+    DESIGN_ROBOT,
     GROUP_NAMES,
     JOINT_GROUP,
     JOINT_NAMES,
@@ -82,12 +83,51 @@ from legged_design.design.params import (
     default_bounds,
     theta_to_joint,
 )
-from legged_design.design.rollout_file import Rollout
+from legged_design.design.rollout_file import Rollout, rollout_digest
 from legged_design.errors import InputError
+from legged_design.robots.description import ActuatorConstants, robot_spec
 
 
 class ObjectiveError(InputError, ValueError):
     """Invalid objective settings (one-line message)."""
+
+
+#: A batch objective: ``(b, 6)`` float64 physical designs -> ``(b,)`` costs, or a mapping with ``"cost"`` and
+#: further ``(b,)`` parts; an object with a ``parts`` method is asked for its parts.
+Objective = Callable[[torch.Tensor], Any]
+
+
+def evaluate_objective(objective: Objective, theta: torch.Tensor) -> tuple[np.ndarray, list[dict[str, float]]]:
+    """Call a batch objective; returns costs ``(b,)`` and per-design extra parts.
+
+    The objective may return a tensor/array of costs, or a mapping with key ``"cost"`` and other ``(b,)`` parts;
+    an object with a ``parts`` method (like :class:`~legged_design.design.objective.RolloutObjective`) is asked
+    for its parts.
+    """
+    out = objective.parts(theta) if hasattr(objective, "parts") else objective(theta)
+    extra: dict[str, np.ndarray] = {}
+    if isinstance(out, Mapping):
+        if "cost" not in out:
+            raise ObjectiveError("objective returned a mapping without key 'cost'")
+        cost = out["cost"]
+        extra = {k: _np(v).reshape(-1) for k, v in out.items() if k != "cost"}
+    else:
+        cost = out
+    c = _np(cost).reshape(-1).astype(np.float64)
+    b = theta.shape[0]
+    if c.shape[0] != b:
+        raise ObjectiveError(f"objective returned {c.shape[0]} costs for {b} designs")
+    if not np.all(np.isfinite(c)):
+        i = int(np.flatnonzero(~np.isfinite(c))[0])
+        raise ObjectiveError(f"objective returned a non-finite cost {c[i]} for theta {theta[i].tolist()}")
+    parts = [{k: float(v[i]) for k, v in extra.items() if v.shape[0] == b} for i in range(b)]
+    return c, parts
+
+
+def _np(x: Any) -> np.ndarray:
+    if isinstance(x, torch.Tensor):
+        return x.detach().cpu().numpy()
+    return np.asarray(x)
 
 
 def check_energy_model(name: str) -> str:
@@ -136,6 +176,8 @@ class RolloutObjective:
         rollout: the validated roll-out.
         bounds: design box; designs outside raise, and the quantile pruning is built for its stiffness range.
         cfg: :class:`~legged_design.config.design.ObjectiveConfig` (defaults if None).
+        actuator: motor constants of the Joule loss (phase resistance, torque constant, gear ratio); default: the
+            design robot's (``robot.yaml``).
         overrides: fields of ``cfg`` to replace, e.g. ``energy_model="positive"``.
 
     Example:
@@ -149,6 +191,7 @@ class RolloutObjective:
         rollout: Rollout,
         bounds: DesignBounds | None = None,
         cfg: ObjectiveConfig | None = None,
+        actuator: ActuatorConstants | None = None,
         **overrides: Any,
     ) -> None:
         cfg = ObjectiveConfig() if cfg is None else cfg
@@ -172,10 +215,8 @@ class RolloutObjective:
         self.device = torch.device(self.cfg.device)
         self.dtype = torch.float32 if self.cfg.dtype == "float32" else torch.float64
         self.chunk_size = int(self.cfg.chunk_size)
-        self.joule_scale = (
-            float(self.cfg.joule_factor) * float(self.cfg.winding_resistance)
-            / (float(self.cfg.torque_constant) * float(self.cfg.gear_ratio)) ** 2
-        )
+        self.actuator = robot_spec(DESIGN_ROBOT).actuator if actuator is None else actuator
+        self.joule_scale = float(self.cfg.joule_factor) * self.actuator.joule_scale
         self.n_evaluations = 0
         self._prepare_energy(rollout)
         self._prepare_quantile(rollout)
@@ -365,6 +406,13 @@ class RolloutObjective:
         """True when J = max_g M_g(theta_g) + alpha sum_g E_g(theta_g) holds (per-joint robust max)."""
         return self.cfg.robust_mode == "per_joint"
 
+    def fingerprint(self) -> dict[str, Any]:
+        """What identifies this objective for a BO resume: its settings, the motor constants, and the roll-out
+        (SHA-256 of its file, or of its arrays for an in-memory roll-out)."""
+        settings = {k: getattr(self.cfg, k) for k in ("alpha", "energy_model", "robust_quantile", "robust_mode",
+                                                      "joule_factor")}
+        return {"settings": settings, "joule_scale": self.joule_scale, "rollout_sha256": rollout_digest(self.rollout)}
+
     def describe(self) -> dict[str, Any]:
         return {
             "energy_model": self.energy_model,
@@ -418,9 +466,11 @@ def spring_work(rollout: Rollout, theta: np.ndarray | Sequence[float]) -> np.nda
     return np.where(step, w, 0.0).sum(axis=(0, 1))
 
 
-def reference_cost(rollout: Rollout, theta: np.ndarray, cfg: ObjectiveConfig | None = None) -> dict[str, float]:
+def reference_cost(rollout: Rollout, theta: np.ndarray, cfg: ObjectiveConfig | None = None,
+                   actuator: ActuatorConstants | None = None) -> dict[str, float]:
     """Straightforward float64 evaluation of one design (``torch.quantile``; test oracle for the fast path)."""
     cfg = ObjectiveConfig() if cfg is None else cfg
+    actuator = robot_spec(DESIGN_ROBOT).actuator if actuator is None else actuator
     check_energy_model(cfg.energy_model)
     K, q0 = theta_to_joint(np.asarray(theta, dtype=np.float64))
     v = rollout.valid
@@ -447,7 +497,7 @@ def reference_cost(rollout: Rollout, theta: np.ndarray, cfg: ObjectiveConfig | N
     elif cfg.energy_model == "absolute":
         ej = np.abs(W).sum(0) / T_tot
     else:
-        scale = cfg.joule_factor * cfg.winding_resistance / (cfg.torque_constant * cfg.gear_ratio) ** 2
+        scale = cfg.joule_factor * actuator.joule_scale
         ej = scale * (A * A + A * B + B * B / 3.0).sum(0) * rollout.dt / T_tot
     energy = float(ej.sum())
     return {"cost": robust + cfg.alpha * energy, "robust_max": robust, "energy": energy,

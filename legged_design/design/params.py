@@ -37,23 +37,42 @@ import numpy as np
 import torch
 
 from legged_design.errors import InputError
+from legged_design.robots.description import DEFAULT_ROBOT, robot_spec
 
-JOINT_NAMES: tuple[str, ...] = ("FL_HAA", "FL_HFE", "FL_KFE", "FR_HAA", "FR_HFE", "FR_KFE")
-GROUP_NAMES: tuple[str, ...] = ("hip_roll", "hip_pitch", "knee")
-PARAM_NAMES: tuple[str, ...] = (
-    "K_hip_roll",
-    "K_hip_pitch",
-    "K_knee",
-    "q0_hip_roll",
-    "q0_hip_pitch",
-    "q0_knee",
-)
+#: The robot whose joints the design vector maps to; its ``robot.yaml`` holds the joint order, the spring groups
+#: and the mirror map, the one source of these facts.
+DESIGN_ROBOT = DEFAULT_ROBOT
+_ROBOT = robot_spec(DESIGN_ROBOT)
+
+JOINT_NAMES: tuple[str, ...] = _ROBOT.joint_names
+GROUP_NAMES: tuple[str, ...] = _ROBOT.spring_group_names
+PARAM_NAMES: tuple[str, ...] = tuple(f"K_{g}" for g in GROUP_NAMES) + tuple(f"q0_{g}" for g in GROUP_NAMES)
+
+
+def _group_maps() -> tuple[tuple[int, ...], tuple[float, ...]]:
+    group = [-1] * len(JOINT_NAMES)
+    sign = [1.0] * len(JOINT_NAMES)
+    for g, grp in enumerate(_ROBOT.spring_groups):
+        left, right = JOINT_NAMES.index(grp.left), JOINT_NAMES.index(grp.right)
+        group[left] = group[right] = g
+        sign[right] = float(_ROBOT.mirror_sign[right])
+    if -1 in group:
+        raise DesignParamError(f"joint {JOINT_NAMES[group.index(-1)]} belongs to no spring group of "
+                               f"{DESIGN_ROBOT}'s robot.yaml")
+    return tuple(group), tuple(sign)
+
+
+class DesignParamError(InputError, ValueError):
+    """A design vector, bound or design dictionary is malformed (one-line message)."""
+
+
 #: Group index of each joint.
-JOINT_GROUP: tuple[int, ...] = (0, 1, 2, 0, 1, 2)
-#: Sign relating each joint's rest angle to its group's q0 (right hip roll mirrored).
-Q0_SIGN: tuple[float, ...] = (1.0, 1.0, 1.0, -1.0, 1.0, 1.0)
-NUM_PARAMS = 6
-NUM_JOINTS = 6
+JOINT_GROUP: tuple[int, ...]
+#: Sign relating each joint's rest angle to its group's q0 (the right joint of a group is the mirror image).
+Q0_SIGN: tuple[float, ...]
+JOINT_GROUP, Q0_SIGN = _group_maps()
+NUM_PARAMS = len(PARAM_NAMES)
+NUM_JOINTS = len(JOINT_NAMES)
 
 ArrayT = TypeVar("ArrayT", np.ndarray, torch.Tensor)
 
@@ -63,10 +82,6 @@ PAPER_TABLE_I: dict[float, dict[str, tuple[float, float]]] = {
     2.0: {"hip_roll": (-0.0253, 0.0384), "hip_pitch": (-0.1025, -0.3300), "knee": (-1.2504, -1.5699)},
     3.0: {"hip_roll": (-0.0527, -1.4561), "hip_pitch": (-0.0587, 0.9092), "knee": (-1.8602, -1.5700)},
 }
-
-
-class DesignParamError(InputError, ValueError):
-    """A design vector, bound or design dictionary is malformed (one-line message)."""
 
 
 def _like(ref: ArrayT, values: Sequence[float]) -> ArrayT:
@@ -105,7 +120,8 @@ def joint_to_theta(K: ArrayT, q0: ArrayT, atol: float = 1e-9) -> ArrayT:
         if lib.any(abs(K[..., g] - K[..., g + 3]) > atol):
             raise DesignParamError(f"stiffness of {name} differs between legs; symmetry requires equal K")
         if lib.any(abs(q0s[..., g] - q0s[..., g + 3]) > atol):
-            rule = "q0_FR = -q0_FL" if g == 0 else "equal q0"
+            right = JOINT_NAMES[g + 3]
+            rule = "equal q0" if Q0_SIGN[g + 3] > 0 else f"q0 of {right} = -q0 of {JOINT_NAMES[g]}"
             raise DesignParamError(f"rest angle of {name} breaks the symmetry ({rule})")
     if isinstance(K, torch.Tensor):
         return torch.cat([K[..., :3], q0s[..., :3]], dim=-1)
@@ -280,6 +296,9 @@ def dict_to_theta(d: Mapping[str, Any]) -> np.ndarray:
             K = -_num(entry["k_paper"], f"{name}.k_paper")
         else:
             raise DesignParamError(f"design dict entry {name!r} lacks 'stiffness' (or 'k_paper')")
+        if K < 0.0:
+            raise DesignParamError(f"{name}.stiffness = {K} is negative; a design holds the physical K >= 0 "
+                                   "(the paper's k is -K)")
         if "rest_angle" not in entry:
             raise DesignParamError(f"design dict entry {name!r} lacks 'rest_angle'")
         theta[g] = K

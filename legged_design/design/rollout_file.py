@@ -1,7 +1,7 @@
 """Roll-out files: the interface between the roll-out stage and the design stage.
 
 A roll-out of the trained policy (recorded WITHOUT springs) lives in ``runs/<name>/rollouts/mass_<m>.npz``
-(:func:`rollout_filename`) with a JSON provenance sidecar ``mass_<m>.json``. The ``.npz`` holds
+(:meth:`legged_design.paths.RunPaths.rollout`) with a JSON provenance sidecar ``mass_<m>.json``. The ``.npz`` holds
 
 =========================  ===============  ==========================================================
 key                        shape / type     meaning
@@ -29,8 +29,10 @@ with a one-line message naming the field and the fix.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
+import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from legged_design.design.params import JOINT_NAMES, NUM_JOINTS, theta_to_joint
+from legged_design.design.params import JOINT_NAMES, NUM_JOINTS, Q0_SIGN, theta_to_joint
 from legged_design.errors import InputError
 from legged_design.jsonio import to_builtin
 
@@ -126,25 +128,6 @@ class Rollout:
         )
 
 
-def _fmt_mass(mass: float) -> str:
-    m = float(mass)
-    if not math.isfinite(m) or m < 0.0:
-        raise RolloutFormatError(f"added mass {mass!r} must be a finite number >= 0 kg")
-    if m == int(m):
-        return str(int(m))
-    return f"{m:.6g}"
-
-
-def rollout_filename(mass: float) -> str:
-    """File name of a roll-out for an added base mass: 3.0 -> ``mass_3.npz``, 1.5 -> ``mass_1.5.npz``."""
-    return f"mass_{_fmt_mass(mass)}.npz"
-
-
-def rollout_path(run_dir: str | Path, mass: float) -> Path:
-    """``<run_dir>/rollouts/mass_<m>.npz``."""
-    return Path(run_dir) / "rollouts" / rollout_filename(mass)
-
-
 def sidecar_path(npz_path: str | Path) -> Path:
     """The JSON provenance file next to a roll-out: ``mass_3.npz`` -> ``mass_3.json``."""
     return Path(npz_path).with_suffix(".json")
@@ -219,8 +202,8 @@ def validate_rollout(arrays: Mapping[str, Any]) -> None:
     if not (math.isfinite(dt) and dt > 0.0):
         raise RolloutFormatError(f"field 'dt' = {dt} must be a finite number of seconds > 0")
     am = _scalar(arrays, "added_mass")
-    if not math.isfinite(am):
-        raise RolloutFormatError(f"field 'added_mass' = {am} must be finite")
+    if not (math.isfinite(am) and am >= 0.0):
+        raise RolloutFormatError(f"field 'added_mass' = {am} must be a finite mass >= 0 kg added to the base")
     valid = arrays.get("valid")
     if valid is None:
         valid = np.ones((R, T), dtype=bool)
@@ -283,16 +266,37 @@ def save_rollout(
     return path
 
 
+def rollout_digest(rollout: Rollout) -> str:
+    """SHA-256 identifying a roll-out: of its file when it was loaded from one, else of its arrays."""
+    if rollout.path is not None and Path(rollout.path).is_file():
+        h = hashlib.sha256()
+        with open(rollout.path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+        return h.hexdigest()
+    h = hashlib.sha256()
+    for name in ("q", "qd", "tau", "valid"):
+        h.update(np.ascontiguousarray(getattr(rollout, name)).tobytes())
+    h.update(repr((rollout.dt, rollout.added_mass)).encode())
+    return h.hexdigest()
+
+
 def load_rollout(path: str | Path) -> Rollout:
     """Load and validate a roll-out ``.npz`` (and its sidecar into ``Rollout.meta``)."""
     path = Path(path)
-    if not path.exists():
-        raise RolloutFormatError(f"roll-out file {path} does not exist; run the rollout stage first")
+    if not path.is_file():
+        raise RolloutFormatError(f"roll-out file {path} does not exist; run the rollout stage first (make rollout)")
+    fix = "re-record it (delete it and run make rollout) or point to a valid roll-out"
+    if path.stat().st_size == 0:
+        raise RolloutFormatError(f"roll-out file {path} is empty (0 bytes); {fix}")
+    if not zipfile.is_zipfile(path):
+        raise RolloutFormatError(f"roll-out file {path} is not an .npz archive (truncated or another format); {fix}")
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError) as err:
-        raise RolloutFormatError(f"roll-out file {path} is not a readable .npz ({err})") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as err:
+        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise RolloutFormatError(f"roll-out file {path} is damaged ({reason}); {fix}") from None
     try:
         validate_rollout(arrays)
     except RolloutFormatError as err:
@@ -345,7 +349,7 @@ def synthetic_rollout(
     f = rng.uniform(1.5, 2.5, size=(n_robots, 1, 1))
     phase = rng.uniform(0.0, 2 * np.pi, size=(n_robots, 1, 1))
     leg_shift = np.array([0.0, 0.0, 0.0, np.pi, np.pi, np.pi])  # legs alternate
-    hsign = np.array([1.0, 1.0, 1.0, -1.0, 1.0, 1.0])  # mirror the hip roll swing
+    hsign = np.asarray(Q0_SIGN)  # the right leg swings as the mirror image of the left
     phi = 2 * np.pi * f * t[None, :, None] + phase + leg_shift
     q = pose + hsign * (amp1 * np.sin(phi) + amp2 * np.sin(2 * phi + 0.7))
     qd = hsign * 2 * np.pi * f * (amp1 * np.cos(phi) + 2 * amp2 * np.cos(2 * phi + 0.7))

@@ -6,7 +6,9 @@ order. For Bolt that is ``FL_HAA, FL_HFE, FL_KFE, FR_HAA, FR_HFE, FR_KFE``.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import mujoco
@@ -14,9 +16,10 @@ import numpy as np
 import yaml
 
 from legged_design.errors import InputError
+from legged_design.resources import ROBOTS_DIR
 
-#: Directory holding the bundled robot models (``resources/robots/<name>/``).
-ROBOTS_DIR = Path(__file__).resolve().parents[2] / "resources" / "robots"
+#: The robot the design vector maps to (``legged_design.design.params``) and the default of ``robot.name``.
+DEFAULT_ROBOT = "bolt"
 
 
 class RobotDescriptionError(InputError, ValueError):
@@ -40,10 +43,25 @@ class ActuatorConstants:
     armature: float
     """Rotor inertia reflected to the joint [kg·m²]."""
 
+    @property
+    def joule_scale(self) -> float:
+        """R / (N K_t)² [W/(N·m)²]: copper loss per squared joint torque."""
+        return self.phase_resistance / (self.gear_ratio * self.torque_constant) ** 2
+
     def joule_power(self, tau: np.ndarray) -> np.ndarray:
         """Copper loss R · (τ / (N K_t))² [W] for joint torques ``tau`` (per-phase equivalent current)."""
-        current = tau / (self.gear_ratio * self.torque_constant)
-        return self.phase_resistance * current**2
+        return self.joule_scale * tau**2
+
+
+@dataclass(frozen=True)
+class SpringGroup:
+    """Two mirror-image joints that share one spring design (K, q0) (paper Eq. 8-10)."""
+
+    name: str
+    left: str
+    """The joint whose rest angle is the group's q0."""
+    right: str
+    """Its mirror image: rest angle ``mirror_sign[right] * q0``."""
 
 
 @dataclass(frozen=True)
@@ -64,6 +82,7 @@ class RobotDescription:
     termination_sensors: tuple[str, ...]
     penalised_sensors: tuple[str, ...]
     actuator: ActuatorConstants
+    spring_groups: tuple[SpringGroup, ...]
 
     @property
     def num_joints(self) -> int:
@@ -90,6 +109,14 @@ class RobotDescription:
             raise RobotDescriptionError(f"{what} lacks joint(s) {missing}; give one entry per joint")
         return np.array([float(values[n]) for n in self.joint_names])
 
+    @property
+    def spring_group_names(self) -> tuple[str, ...]:
+        return tuple(g.name for g in self.spring_groups)
+
+    def match_joints(self, values: Mapping[str, float], what: str, fill: float | None = None) -> np.ndarray:
+        """Per-joint values from a ``{joint-name substring: value}`` map: see :func:`match_joints`."""
+        return match_joints(values, self.joint_names, what, fill)
+
     def mirror_joints(self, x: np.ndarray) -> np.ndarray:
         """Left/right mirror of a joint-space array (last axis in joint order)."""
         return x[..., self.mirror_index] * self.mirror_sign
@@ -99,11 +126,39 @@ class RobotDescription:
         return mujoco.MjModel.from_xml_path(str(self.mjcf_path))
 
 
-def load_robot(name_or_path: str | Path = "bolt") -> RobotDescription:
+def match_joints(values: Mapping[str, float], joint_names: tuple[str, ...], what: str,
+                 fill: float | None = None) -> np.ndarray:
+    """Per-joint values from ``{joint-name substring: value}`` (legged_gym style: ``"HFE"`` matches both hip-pitch
+    joints). A key that matches no joint, or a joint matched by two keys, is an error naming ``what``; a joint no
+    key matches gets ``fill``, or is an error when ``fill`` is None."""
+    out = np.full(len(joint_names), np.nan)
+    for key, value in values.items():
+        hits = [i for i, n in enumerate(joint_names) if key in n]
+        if not hits:
+            raise RobotDescriptionError(f"{what} key {key!r} matches no joint of {list(joint_names)}")
+        for i in hits:
+            if not np.isnan(out[i]):
+                raise RobotDescriptionError(f"{what}: joint {joint_names[i]} is matched by two keys")
+            out[i] = float(value)
+    missing = [joint_names[i] for i in np.flatnonzero(np.isnan(out))]
+    if missing and fill is None:
+        raise RobotDescriptionError(f"{what} gives no value for joint(s) {missing}")
+    out[np.isnan(out)] = 0.0 if fill is None else float(fill)
+    return out
+
+
+@lru_cache(maxsize=8)
+def robot_spec(name: str = DEFAULT_ROBOT) -> RobotDescription:
+    """A bundled robot's description read from its YAML alone (no MJCF compilation), cached: the joint order,
+    mirror map, spring groups and motor constants that modules need at import time."""
+    return load_robot(name, check_model=False)
+
+
+def load_robot(name_or_path: str | Path = "bolt", check_model: bool = True) -> RobotDescription:
     """Load a robot by bundled name (``"bolt"``) or by the path of its ``robot.yaml``.
 
-    Checks that every joint, sensor and site the YAML names exists in the MJCF, so that a typo fails here with
-    the name, not later as an index error.
+    With ``check_model`` the MJCF is compiled and every joint, sensor and site the YAML names must exist in it,
+    so that a typo fails here with the name, not later as an index error.
     """
     path = Path(name_or_path)
     if path.suffix not in (".yaml", ".yml"):
@@ -117,6 +172,7 @@ def load_robot(name_or_path: str | Path = "bolt") -> RobotDescription:
         raise RobotDescriptionError(f"MJCF file {mjcf} named by {path} is missing")
     joints = tuple(spec["joints"])
     default = spec["default_joint_pos"]
+    groups = tuple(SpringGroup(str(g), str(pair[0]), str(pair[1])) for g, pair in spec["spring_groups"].items())
     desc = RobotDescription(
         name=spec["name"],
         mjcf_path=mjcf,
@@ -132,9 +188,25 @@ def load_robot(name_or_path: str | Path = "bolt") -> RobotDescription:
         termination_sensors=tuple(spec["termination_sensors"]),
         penalised_sensors=tuple(spec.get("penalised_sensors", ())),
         actuator=ActuatorConstants(**{k: float(v) for k, v in spec["actuator"].items()}),
+        spring_groups=groups,
     )
-    _check_against_model(desc, desc.load_model())
+    _check_spec(desc, path)
+    if check_model:
+        _check_against_model(desc, desc.load_model())
     return desc
+
+
+def _check_spec(desc: RobotDescription, path: Path) -> None:
+    if len(desc.mirror_index) != desc.num_joints or sorted(desc.mirror_index) != list(range(desc.num_joints)):
+        raise RobotDescriptionError(f"{path}: mirror_index must be a permutation of the joint indices")
+    for g in desc.spring_groups:
+        for joint in (g.left, g.right):
+            if joint not in desc.joint_names:
+                raise RobotDescriptionError(f"{path}: spring group {g.name} names unknown joint {joint!r}; "
+                                            f"joints: {', '.join(desc.joint_names)}")
+        if desc.mirror_index[desc.joint_names.index(g.right)] != desc.joint_names.index(g.left):
+            raise RobotDescriptionError(f"{path}: spring group {g.name}: {g.right} is not the mirror image of "
+                                        f"{g.left} in mirror_index")
 
 
 def _check_against_model(desc: RobotDescription, model: mujoco.MjModel) -> None:
@@ -154,8 +226,6 @@ def _check_against_model(desc: RobotDescription, model: mujoco.MjModel) -> None:
         missing = [n for n in wanted if n not in present]
         if missing:
             raise RobotDescriptionError(f"{desc.mjcf_path.name} has no {kind} named {missing}")
-    if len(desc.mirror_index) != desc.num_joints or sorted(desc.mirror_index) != list(range(desc.num_joints)):
-        raise RobotDescriptionError("mirror_index must be a permutation of the joint indices")
     # Actuator i must drive joint i: the control code writes ctrl in joint order.
     for i, name in enumerate(desc.joint_names):
         jid = model.actuator_trnid[i, 0]

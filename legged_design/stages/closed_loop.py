@@ -23,19 +23,18 @@ from legged_design.analysis.closed_loop import closed_loop_check, load_train_con
 from legged_design.analysis.energy import mean_ci95
 from legged_design.config.design import ObjectiveConfig
 from legged_design.config.schema import recording_torque_limit
-from legged_design.design.params import dict_to_theta
+from legged_design.envs.springs import read_theta_file
+from legged_design.paths import RunPaths, retrain_theta_file
 from legged_design.rl import resolve_checkpoint
-from legged_design.stages.common import run_dir, set_torch_threads, stage_main, write_json
-from legged_design.stages.retrain import retrain_run_name, theta_path
-from legged_design.stages.rollout import recorded_policy_dir
+from legged_design.stages.common import set_torch_threads, stage_main, write_json
 
 
 def check_designs(cfg: DictConfig) -> dict[str, Any]:
-    root = run_dir(cfg)
+    paths = RunPaths.of(cfg)
     set_torch_threads(int(cfg.train.torch_threads))
-    path = theta_path(cfg)
+    path = retrain_theta_file(cfg)
+    theta = read_theta_file(path)
     doc = json.loads(path.read_text())
-    theta = dict_to_theta(doc)
     objective: ObjectiveConfig = OmegaConf.to_object(cfg.design.objective)
     mass = float(cfg.retrain.design_mass)
     kwargs = {"robots": int(cfg.velocity.num_envs), "duration_s": float(cfg.rollout.duration_s),
@@ -43,7 +42,7 @@ def check_designs(cfg: DictConfig) -> dict[str, Any]:
               "torque_limit": recording_torque_limit(cfg)}
     result: dict[str, Any] = {"design": str(path), "added_mass": mass, "theta": theta.tolist(),
                               "replay_prediction": {"cost": doc.get("cost"), "parts": doc.get("parts")}}
-    train_dir = recorded_policy_dir(root, mass)  # the policy whose roll-out the design was optimised on
+    train_dir = paths.recorded_policy(mass)  # the policy whose roll-out the design was optimised on
     ckpt = resolve_checkpoint("", train_dir, "train")
     result["unchanged_policy_dir"] = str(train_dir)
     result["unchanged_policy"] = closed_loop_check(
@@ -56,7 +55,7 @@ def check_designs(cfg: DictConfig) -> dict[str, Any]:
         at_mass: dict[str, Any] = {}
         for seed in cfg.retrain.seeds:
             for variant, design in (("pea", theta), ("baseline", np.zeros(6))):
-                d = root / retrain_run_name(variant, int(seed))
+                d = paths.retrain(variant, int(seed))
                 if not (d / "config.yaml").is_file():
                     continue
                 part = closed_loop_check(load_train_config(d), resolve_checkpoint("", d, "retrain"),
@@ -70,7 +69,7 @@ def check_designs(cfg: DictConfig) -> dict[str, Any]:
         }
     result["retrained_policies"] = retrained
     result["retrained_summary"] = summary
-    write_json(root / "eval" / "closed_loop.json", result)
+    write_json(paths.eval / "closed_loop.json", result)
     u = result["unchanged_policy"]
     print(f"[closed-loop] unchanged policy, +{mass:g} kg: J no spring {u['no_spring']['cost']:.3f}, "
           f"J design {u['design']['cost']:.3f} (replay predicted {doc.get('cost')})")
@@ -86,7 +85,7 @@ def check_designs(cfg: DictConfig) -> dict[str, Any]:
 
 @stage_main
 def main(cfg: DictConfig) -> None:
-    """Closed-loop check of the design: ``python -m legged_design.closed_loop``."""
+    """Closed-loop check of the design: ``python -m legged_design.stages.closed_loop``."""
     check_designs(cfg)
 
 

@@ -50,12 +50,6 @@ def set_torch_threads(n: int) -> None:
         torch.set_num_threads(n)
 
 
-def run_dir(cfg: Any) -> Path:
-    path = Path(str(cfg.run_dir))
-    path.mkdir(parents=True, exist_ok=True)
-    return path
-
-
 def save_config(cfg: DictConfig, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     OmegaConf.save(cfg, path, resolve=True)

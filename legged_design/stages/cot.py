@@ -23,9 +23,9 @@ from omegaconf import DictConfig, OmegaConf
 from legged_design.analysis.energy import EnergyMeter, cost_of_transport, mean_ci95
 from legged_design.analysis.evaluation import eval_config, run_policy
 from legged_design.envs.legged_env import LeggedEnv
+from legged_design.paths import RunPaths
 from legged_design.rl import load_policy, resolve_checkpoint
-from legged_design.stages.common import run_dir, set_torch_threads, stage_main, write_json
-from legged_design.stages.retrain import retrain_run_name
+from legged_design.stages.common import set_torch_threads, stage_main, write_json
 
 PAPER_TURNING_POINTS = {"cot_kg": 1.0, "positive_cot_kg": 2.0}
 METRICS = ("cot", "positive_cot", "electrical_cot")
@@ -76,12 +76,12 @@ def turning_point(masses: list[float], pea: list[float], baseline: list[float]) 
 
 
 def evaluate_cot(cfg: DictConfig) -> dict[str, Any]:
-    root = run_dir(cfg)
+    paths = RunPaths.of(cfg)
     cc = cfg.cot
     runs = {}
     for variant in cfg.retrain.variants:
         for seed in cfg.retrain.seeds:
-            d = root / retrain_run_name(variant, int(seed))
+            d = paths.retrain(variant, int(seed))
             print(f"[cot] {d}")
             runs[f"{variant}_s{seed}"] = cot_sweep(d, cc, int(cfg.train.torch_threads))
     # aggregate over seeds: mean of per-seed means, CI over seeds (falls back to robots with one seed)
@@ -113,8 +113,8 @@ def evaluate_cot(cfg: DictConfig) -> dict[str, Any]:
             }
     result = {"protocol": {k: cc[k] for k in cc}, "summary": summary, "turning_points": turning, "runs": runs,
               "paper_turning_points": PAPER_TURNING_POINTS}
-    result["figure"] = str(plot_cot(summary, root / "eval" / "cot.png"))
-    write_json(root / "eval" / "cot.json", result)
+    result["figure"] = str(plot_cot(summary, paths.eval / "cot.png"))
+    write_json(paths.eval / "cot.json", result)
     print(f"[cot] turning points (mass from which PEA stays below baseline): {turning}")
     return result
 
@@ -143,7 +143,7 @@ def plot_cot(summary: dict[str, Any], path: Path) -> Path:
 
 @stage_main
 def main(cfg: DictConfig) -> None:
-    """Cost of transport over velocities and masses: ``python -m legged_design.cot``."""
+    """Cost of transport over velocities and masses: ``python -m legged_design.stages.cot``."""
     evaluate_cot(cfg)
 
 

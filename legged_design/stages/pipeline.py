@@ -16,8 +16,10 @@ from typing import Any
 
 from omegaconf import DictConfig, open_dict
 
+from legged_design.errors import ConfigError
+from legged_design.paths import RunPaths
 from legged_design.stages.closed_loop import check_designs
-from legged_design.stages.common import run_dir, stage_main, write_json
+from legged_design.stages.common import stage_main, write_json
 from legged_design.stages.cot import evaluate_cot
 from legged_design.stages.optimize import run_optimize
 from legged_design.stages.play import evaluate_walking
@@ -50,13 +52,14 @@ STAGES: list[tuple[str, Callable[[DictConfig], Any]]] = [
 
 
 def run_pipeline(cfg: DictConfig, only: list[str] | None = None) -> dict[str, Any]:
-    root = run_dir(cfg)
-    state_path = root / "pipeline.json"
+    paths = RunPaths.of(cfg)
+    paths.root.mkdir(parents=True, exist_ok=True)
+    state_path = paths.pipeline_state
     state = json.loads(state_path.read_text()) if state_path.is_file() else {"stages": {}}
     names = [n for n, _ in STAGES]
     unknown = sorted(set(only or []) - set(names))
     if unknown:
-        raise ValueError(f"unknown pipeline stage(s) {unknown}; stages: {', '.join(names)}")
+        raise ConfigError(f"PIPELINE_STAGES names unknown stage(s) {unknown}; stages: {', '.join(names)}")
     start = time.time()
     for name, func in STAGES:
         if only and name not in only:
@@ -80,7 +83,7 @@ def run_pipeline(cfg: DictConfig, only: list[str] | None = None) -> dict[str, An
 
 @stage_main
 def main(cfg: DictConfig) -> None:
-    """All stages into one run directory: ``python -m legged_design.pipeline [overrides]``."""
+    """All stages into one run directory: ``python -m legged_design.stages.pipeline [overrides]``."""
     only = [s for s in os.environ.get("PIPELINE_STAGES", "").split(",") if s]
     run_pipeline(cfg, only or None)
 

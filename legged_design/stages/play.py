@@ -23,13 +23,14 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from legged_design.analysis.evaluation import eval_config, run_policy, tracking_summary
 from legged_design.analysis.plots import plot_torques, plot_velocities
 from legged_design.envs.legged_env import LeggedEnv
+from legged_design.paths import RunPaths
 from legged_design.rl import load_policy, resolve_checkpoint
-from legged_design.stages.common import run_dir, set_torch_threads, stage_main, write_json
+from legged_design.stages.common import set_torch_threads, stage_main, write_json
 
 
 def evaluate_walking(cfg: DictConfig, stage: str | None = None) -> dict[str, Any]:
     stage = stage or str(cfg.play.stage)
-    out_dir = run_dir(cfg) / stage
+    out_dir = RunPaths.of(cfg).stage_dir(stage)
     checkpoint = resolve_checkpoint(str(cfg.play.checkpoint), out_dir, stage)
     set_torch_threads(int(cfg.train.torch_threads))
     play = cfg.play
@@ -115,7 +116,7 @@ def export_policy(runner: Any, env: LeggedEnv, directory: Path) -> dict[str, Any
 
 @stage_main
 def main(cfg: DictConfig) -> None:
-    """Evaluate a trained policy: ``python -m legged_design.play [overrides]``."""
+    """Evaluate a trained policy: ``python -m legged_design.stages.play [overrides]``."""
     evaluate_walking(cfg)
 
 

@@ -18,7 +18,8 @@ from typing import Any
 
 from omegaconf import DictConfig
 
-from legged_design.stages.common import run_dir, stage_main
+from legged_design.paths import RunPaths
+from legged_design.stages.common import stage_main
 
 PAPER_TABLE_NOTE = "Paper (Table I) reports k* = −K (negative) and q0* per joint group."
 
@@ -99,11 +100,12 @@ def _training_curves(root: Path, out: Path) -> Path | None:
 
 
 def build_report(cfg: DictConfig) -> Path:
-    root = run_dir(cfg)
-    out = root / "report"
+    paths = RunPaths.of(cfg)
+    paths.root.mkdir(parents=True, exist_ok=True)
+    root, out = paths.root, paths.report
     doc = _Doc(root, out)
     doc.h(1, f"legged_design run '{cfg.name}'")
-    pipeline = _load(root / "pipeline.json")
+    pipeline = _load(paths.pipeline_state)
     doc.p(f"Preset {cfg.preset}; control type {cfg.control.type}; {cfg.env.num_envs} environments; "
           f"{cfg.train.max_iterations} training iterations; "
           f"policy at {1 / (cfg.env.sim_dt * cfg.env.decimation):.0f} Hz.")
@@ -113,41 +115,41 @@ def build_report(cfg: DictConfig) -> Path:
 
     # ------------------------------------------------------------------ training
     doc.h(2, "1. Training")
-    summary = _load(root / "train" / "summary.json")
+    summary = _load(paths.train / "summary.json")
     if summary:
         doc.p(f"{summary['iterations']} iterations, {summary['env_steps']:,} environment steps, "
               f"{summary['wall_time_s']:.0f} s wall time on this machine.")
-        curves = _training_curves(root, root / "report")
+        curves = _training_curves(root, paths.report)
         if curves:
             doc.figure(curves, "Mean episode reward per iteration (all training runs of this directory)")
     else:
         doc.missing("training", "make train")
-    ev = _load(root / "train" / "eval.json")
+    ev = _load(paths.train / "eval.json")
     if ev:
         doc.h(3, "Walking evaluation (Fig. 2–5)")
         doc.table(["vx cmd", "yaw cmd", "vx mean", "|vx err|", "yaw mean", "falls", "base z", "τ p99"],
                   [[c["vx_cmd"], c["yaw_cmd"], c["vx_mean"], c["vx_abs_error"], c["yaw_mean"], c["fall_rate"],
                     c["base_height_mean"], c["torque_abs_p99"]] for c in ev["commands"]])
         for f in ev.get("figures", []):
-            path = Path(f) if Path(f).is_file() else root / "train" / "figures" / Path(f).name  # run dir moved
+            path = Path(f) if Path(f).is_file() else paths.train / "figures" / Path(f).name  # run dir moved
             doc.figure(path, path.stem.replace("_", " "))
         if ev.get("video"):
             doc.link(Path(ev["video"]), "video of one robot (MP4)")
 
     # ------------------------------------------------------------------ roll-outs
     doc.h(2, "2. Roll-outs at added base mass")
-    ro = _load(root / "rollouts" / "summary.json")
+    ro = _load(paths.rollouts / "summary.json")
     if ro:
         doc.table(["added mass [kg]", "falls", "vx mean", "share of samples at the motor limit", "max of τ [N·m]"],
                   [[m, s["fall_rate"], s.get("vx_mean"), s.get("fraction_at_motor_limit"), s["torque_abs_max"]]
                    for m, s in ro["masses"].items()])
-        doc.figure(root / "rollouts" / "torque_distributions.png", "Recorded motor torque per joint and added mass")
+        doc.figure(paths.rollouts / "torque_distributions.png", "Recorded motor torque per joint and added mass")
     else:
         doc.missing("roll-outs", "make rollout")
 
     # ------------------------------------------------------------------ design
     doc.h(2, "3. PEA design by Bayesian optimisation (Table I, Fig. 6)")
-    table_md = root / "design" / "table1.md"
+    table_md = paths.design / "table1.md"
     if table_md.is_file():
         doc.p(PAPER_TABLE_NOTE)
         text = table_md.read_text()
@@ -155,9 +157,9 @@ def build_report(cfg: DictConfig) -> Path:
         doc.md.append(text + "\n")
     else:
         doc.missing("design optimisation", "make optimize")
-    for theta in sorted((root / "design").glob("mass_*/theta.json")):
+    for theta in sorted(paths.design.glob("mass_*/theta.json")):
         doc.figure(theta.parent / "cost_maps.png", f"Cost maps, {theta.parent.name} (BO green, grid optimum red)")
-    compare = _load(root / "design" / "compare.json")
+    compare = _load(paths.design / "compare.json")
     if compare:
         doc.h(3, "Optimiser comparison")
         doc.p(f"Dense reference optimum J* = {compare['reference']['cost']:.4f}; target within 1 %: "
@@ -173,12 +175,12 @@ def build_report(cfg: DictConfig) -> Path:
             doc.table(["model", "n", "fit [s]", "acquisition [s]", "s per BO iteration"],
                       [[m, t.get("n"), t.get("fit_s"), t.get("acq_s"), t.get("total_s")]
                        for m, ts in timing.items() for t in ts])
-        for fig in sorted([*(root / "design").glob("compare*.png"), *(root / "design").glob("convergence*.png")]):
+        for fig in sorted([*paths.design.glob("compare*.png"), *paths.design.glob("convergence*.png")]):
             doc.figure(fig, "Best J vs evaluations (median, quartiles over seeds)")
 
     # ------------------------------------------------------------------ velocity
     doc.h(2, "4. Maximum forward velocity, PEA vs baseline")
-    vel = _load(root / "eval" / "velocity.json")
+    vel = _load(paths.eval / "velocity.json")
     if vel:
         rows = []
         for r in vel["table"]:
@@ -197,20 +199,20 @@ def build_report(cfg: DictConfig) -> Path:
         doc.p(f"Paper: {p['baseline_m_s']} → {p['pea_m_s']} m/s (+{p['gain_percent']} %), the baseline at no added "
               "mass, the PEA policy's mass not stated; converged curriculum velocities after 10 000 iterations. "
               "Ours: the sweep protocol above (95 % CI with Student t over seeds; paired: seed s against seed s).")
-        doc.figure(root / "eval" / "velocity.png", "Measured vs commanded forward velocity")
+        doc.figure(paths.eval / "velocity.png", "Measured vs commanded forward velocity")
     else:
         doc.missing("velocity protocol", "make velocity")
 
     # ------------------------------------------------------------------ COT
     doc.h(2, "5. Cost of transport (Fig. 7–8)")
-    cot = _load(root / "eval" / "cot.json")
+    cot = _load(paths.eval / "cot.json")
     if cot:
         doc.p(f"Turning points (lowest mass from which PEA stays below the baseline) per velocity: "
               f"{json.dumps(cot['turning_points'])}; paper: {json.dumps(cot['paper_turning_points'])}.")
-        doc.figure(root / "eval" / "cot.png", "COT, positive COT and electrical COT against added mass")
+        doc.figure(paths.eval / "cot.png", "COT, positive COT and electrical COT against added mass")
     else:
         doc.missing("cost of transport", "make cot")
-    closed = _load(root / "eval" / "closed_loop.json")
+    closed = _load(paths.eval / "closed_loop.json")
     doc.h(2, "6. Closed-loop design check")
     if closed:
         doc.p(f"J of the design {closed['design']} measured in closed loop (the motor torque the policy really "
@@ -233,7 +235,7 @@ def build_report(cfg: DictConfig) -> Path:
         doc.table(["policy, spring", "J", "robust max of τ_m [N·m]", "energy E [W]", "fall rate"], rows)
     else:
         doc.missing("closed-loop check", "make closed-loop")
-    loops = sorted((root / "design").glob("mass_*_closed_loop/theta.json"))
+    loops = sorted(paths.design.glob("mass_*_closed_loop/theta.json"))
     if loops:
         doc.h(3, "BO on the closed-loop objective")
         rows = []
@@ -259,7 +261,7 @@ def build_report(cfg: DictConfig) -> Path:
 
 @stage_main
 def main(cfg: DictConfig) -> None:
-    """Assemble the run's report: ``python -m legged_design.report``."""
+    """Assemble the run's report: ``python -m legged_design.stages.report``."""
     build_report(cfg)
 
 

@@ -15,43 +15,29 @@ and the command curriculum pushing the forward range up to ``retrain.max_lin_vel
 from __future__ import annotations
 
 import copy
-from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, open_dict
 
-from legged_design.design.rollout_file import rollout_filename
 from legged_design.envs.springs import spring_from_theta_file
-from legged_design.rl import last_checkpoint
+from legged_design.errors import ConfigError
+from legged_design.paths import RunPaths, retrain_theta_file
+from legged_design.rl import CheckpointError, last_checkpoint
 from legged_design.robots.description import load_robot
-from legged_design.stages.common import run_dir, stage_main
+from legged_design.stages.common import stage_main
 from legged_design.stages.train import run_training
-
-
-def design_dir(run: Path, mass: float) -> Path:
-    """``<run_dir>/design/mass_<m>/``: where the optimize stage puts the design for one added mass."""
-    return run / "design" / Path(rollout_filename(mass)).stem
-
-
-def theta_path(cfg: DictConfig) -> Path:
-    if cfg.retrain.theta_file:
-        return Path(str(cfg.retrain.theta_file))
-    return design_dir(run_dir(cfg), float(cfg.retrain.design_mass)) / "theta.json"
-
-
-def retrain_run_name(variant: str, seed: int) -> str:
-    return f"retrain/{variant}_s{seed}"
 
 
 def variant_config(cfg: DictConfig, variant: str, seed: int) -> DictConfig:
     """The training configuration of one retraining run."""
     if variant not in ("pea", "baseline"):
-        raise ValueError(f"retrain.variants entry {variant!r} must be 'pea' or 'baseline'")
+        raise ConfigError(f"retrain.variants entry {variant!r} must be 'pea' or 'baseline'")
     base_law = str(cfg.control.type)
     if base_law == "S":
         base_law = str(cfg.control.spring_base)
     if base_law not in ("T", "P"):
-        raise ValueError(f"retraining needs a T or P base law, the configuration has control.type={base_law}")
+        raise ConfigError(f"retraining needs a T or P base law, the configuration has control.type={base_law}; "
+                          "set control=P or control=T")
     c = copy.deepcopy(cfg)
     r = cfg.retrain
     with open_dict(c):
@@ -59,7 +45,7 @@ def variant_config(cfg: DictConfig, variant: str, seed: int) -> DictConfig:
         c.control.type = "S" if variant == "pea" else base_law
         c.control.spring_base = base_law
         if variant == "pea":
-            path = theta_path(cfg)
+            path = retrain_theta_file(cfg)
             spring_from_theta_file(path, load_robot(cfg.robot.name))  # fail early, naming the file
             c.control.spring.theta_file = str(path)
         c.env.commands.curriculum = True
@@ -68,9 +54,11 @@ def variant_config(cfg: DictConfig, variant: str, seed: int) -> DictConfig:
         c.env.domain_rand.added_mass_curriculum = float(r.design_mass) > 0
         c.train.max_iterations = int(r.max_iterations)
         if r.fine_tune:
-            ckpt = last_checkpoint(run_dir(cfg) / "train")
+            train_dir = RunPaths.of(cfg).train
+            ckpt = last_checkpoint(train_dir)
             if ckpt is None:
-                raise FileNotFoundError(f"retrain.fine_tune=true needs a trained policy in {run_dir(cfg) / 'train'}")
+                raise CheckpointError(f"retrain.fine_tune=true needs a trained policy in {train_dir}; run make train "
+                                      "first, or set retrain.fine_tune=false")
             c.train.init_checkpoint = str(ckpt)
     return c
 
@@ -79,7 +67,7 @@ def run_retraining(cfg: DictConfig) -> dict[str, Any]:
     summaries = {}
     for seed in cfg.retrain.seeds:
         for variant in cfg.retrain.variants:
-            name = retrain_run_name(variant, int(seed))
+            name = RunPaths.retrain_name(variant, int(seed))
             print(f"[retrain] {name}")
             summaries[name] = run_training(variant_config(cfg, variant, int(seed)), stage=name)
     return summaries
@@ -87,7 +75,7 @@ def run_retraining(cfg: DictConfig) -> dict[str, Any]:
 
 @stage_main
 def main(cfg: DictConfig) -> None:
-    """Retrain with the designed springs and the no-spring baseline: ``python -m legged_design.retrain``."""
+    """Retrain with the designed springs and the no-spring baseline: ``python -m legged_design.stages.retrain``."""
     run_retraining(cfg)
 
 

@@ -23,17 +23,11 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from legged_design.analysis.evaluation import PolicyRun, eval_config, run_policy, tracking_summary
 from legged_design.config.schema import recording_torque_limit
-from legged_design.design.rollout_file import (
-    RolloutFormatError,
-    load_rollout,
-    read_sidecar,
-    rollout_filename,
-    rollout_path,
-    save_rollout,
-)
+from legged_design.design.rollout_file import RolloutFormatError, load_rollout, read_sidecar, save_rollout
 from legged_design.envs.legged_env import LeggedEnv
+from legged_design.paths import RunPaths
 from legged_design.rl import load_policy, resolve_checkpoint
-from legged_design.stages.common import run_dir, seed_everything, set_torch_threads, stage_main, write_json
+from legged_design.stages.common import seed_everything, set_torch_threads, stage_main, write_json
 
 
 def file_sha256(path: Path) -> str:
@@ -69,24 +63,12 @@ def rollout_arrays(run: PolicyRun, joint_names: tuple[str, ...], substep: bool, 
     }
 
 
-def mass_policy_dir(root: Path, mass: float) -> Path:
-    """``<run_dir>/rollouts/policy_mass_<m>/``: the policy fine-tuned at one added mass."""
-    return root / "rollouts" / f"policy_{Path(rollout_filename(mass)).stem}"
-
-
-def recorded_policy_dir(root: Path, mass: float) -> Path:
-    """The training directory of the policy that was recorded at ``mass``: its per-mass policy when the roll-outs
-    fine-tuned one, else ``train/``."""
-    d = mass_policy_dir(root, mass)
-    return d if (d / "summary.json").is_file() else root / "train"
-
-
 def policies_per_mass(cfg: DictConfig) -> dict[float, Path]:
     """The checkpoint that walks at each mass of ``rollout.masses``: the trained policy, or with
     ``rollout.fine_tune_iterations`` > 0 one fine-tuned at that fixed mass (trained here if missing). Masses are
     fine-tuned in increasing order, each from the policy of the next lighter mass: a curriculum over the masses."""
-    root, rc = run_dir(cfg), cfg.rollout
-    base = resolve_checkpoint(str(rc.checkpoint), root / "train", "train")
+    paths, rc = RunPaths.of(cfg), cfg.rollout
+    base = resolve_checkpoint(str(rc.checkpoint), paths.train, "train")
     masses = sorted({float(m) for m in rc.masses})
     if int(rc.fine_tune_iterations) <= 0:
         return dict.fromkeys(masses, base)
@@ -97,7 +79,7 @@ def policies_per_mass(cfg: DictConfig) -> dict[float, Path]:
         if m <= 0.0:
             policies[m] = base
             continue
-        d = mass_policy_dir(root, m)
+        d = paths.mass_policy(m)
         summary = d / "summary.json"
         done = summary.is_file() and json.loads(summary.read_text())["iterations"] >= int(rc.fine_tune_iterations)
         if not done:  # (re)enter the fine-tuning; run_training resumes from its checkpoints
@@ -108,13 +90,13 @@ def policies_per_mass(cfg: DictConfig) -> dict[float, Path]:
                 c.train.max_iterations = int(rc.fine_tune_iterations)
                 c.train.init_checkpoint = str(previous)
             print(f"[rollout] policy for +{m:g} kg: fine-tuned from {previous} -> {d}")
-            run_training(c, stage=str(d.relative_to(root)))
+            run_training(c, stage=str(d.relative_to(paths.root)))
         previous = policies[m] = resolve_checkpoint("", d, "rollout")
     return policies
 
 
 def record_rollouts(cfg: DictConfig) -> dict[str, Any]:
-    out = run_dir(cfg)
+    paths = RunPaths.of(cfg)
     rc = cfg.rollout
     seed_everything(int(cfg.seed))
     set_torch_threads(int(cfg.train.torch_threads))
@@ -127,7 +109,7 @@ def record_rollouts(cfg: DictConfig) -> dict[str, Any]:
         checkpoint = policies[float(mass)]
         digest = file_sha256(checkpoint)
         summary.setdefault("checkpoint", str(checkpoint))
-        path = rollout_path(out, float(mass))
+        path = paths.rollout(float(mass))
         if path.is_file() and (read_sidecar(path) or {}).get("checkpoint_sha256") == digest:
             try:
                 rollout = load_rollout(path)
@@ -157,9 +139,9 @@ def record_rollouts(cfg: DictConfig) -> dict[str, Any]:
         print(f"[rollout] +{mass:g} kg: vx {tracking['vx_mean']:.3f} m/s, falls {100 * m['fall_rate']:.0f} %, "
               f"|tau| at the {motor_limit} N·m limit in {100 * m['fraction_at_motor_limit']:.2f} % of samples "
               f"-> {path}")
-    figure = plot_torque_distributions(out / "rollouts", [float(m) for m in rc.masses], motor_limit)
+    figure = plot_torque_distributions(paths, [float(m) for m in rc.masses], motor_limit)
     summary["figure"] = str(figure)
-    write_json(out / "rollouts" / "summary.json", summary)
+    write_json(paths.rollouts / "summary.json", summary)
     return summary
 
 
@@ -176,14 +158,14 @@ def _mass_summary(tau: np.ndarray, valid: np.ndarray, fell: np.ndarray, motor_li
     }
 
 
-def plot_torque_distributions(directory: Path, masses: list[float], motor_limit: float) -> Path:
+def plot_torque_distributions(paths: RunPaths, masses: list[float], motor_limit: float) -> Path:
     """Violin plots of the demanded torque per joint (columns) and added mass (colours)."""
     from legged_design.analysis.plots import JOINT_LABELS, plt, save_figure  # headless backend first
 
     fig, axes = plt.subplots(1, 6, figsize=(15, 3.8), sharey=True)
     colors = plt.cm.viridis(np.linspace(0.1, 0.9, len(masses)))
     for k, mass in enumerate(masses):
-        path = rollout_path(directory.parent, mass)
+        path = paths.rollout(mass)
         if not path.is_file():
             continue
         r = load_rollout(path)
@@ -204,12 +186,12 @@ def plot_torque_distributions(directory: Path, masses: list[float], motor_limit:
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("motor torque τ [N·m]")
     fig.suptitle("Recorded motor torque per joint (dotted: the motors' 2.7 N·m limit)")
-    return save_figure(fig, directory / "torque_distributions.png")
+    return save_figure(fig, paths.rollouts / "torque_distributions.png")
 
 
 @stage_main
 def main(cfg: DictConfig) -> None:
-    """Record roll-outs at each added mass: ``python -m legged_design.rollout [overrides]``."""
+    """Record roll-outs at each added mass: ``python -m legged_design.stages.rollout [overrides]``."""
     record_rollouts(cfg)
 
 

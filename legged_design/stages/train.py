@@ -20,9 +20,9 @@ from omegaconf import DictConfig
 from rsl_rl.runners import OnPolicyRunner
 
 from legged_design.envs.legged_env import LeggedEnv
+from legged_design.paths import RunPaths
 from legged_design.rl import CheckpointError, checkpoints, last_checkpoint, runner_config
 from legged_design.stages.common import (
-    run_dir,
     save_config,
     seed_everything,
     set_torch_threads,
@@ -33,7 +33,7 @@ from legged_design.stages.common import (
 
 def run_training(cfg: DictConfig, stage: str = "train") -> dict[str, Any]:
     """Train (or resume) a policy into ``<run_dir>/<stage>/``; return the summary."""
-    log_dir = run_dir(cfg) / stage
+    log_dir = RunPaths.of(cfg).stage_dir(stage)
     log_dir.mkdir(parents=True, exist_ok=True)
     seed_everything(int(cfg.seed))
     set_torch_threads(int(cfg.train.torch_threads))
@@ -154,7 +154,7 @@ def _previous_wall_time(summary_path: Path) -> float:
 
 @stage_main
 def main(cfg: DictConfig) -> None:
-    """Train a locomotion policy: ``python -m legged_design.train [overrides]``."""
+    """Train a locomotion policy: ``python -m legged_design.stages.train [overrides]``."""
     run_training(cfg, stage="train")
 
 

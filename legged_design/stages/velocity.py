@@ -24,9 +24,9 @@ from omegaconf import DictConfig, OmegaConf
 from legged_design.analysis.energy import mean_ci95
 from legged_design.analysis.evaluation import eval_config, run_policy, tracking_summary
 from legged_design.envs.legged_env import LeggedEnv
+from legged_design.paths import RunPaths
 from legged_design.rl import load_policy, resolve_checkpoint
-from legged_design.stages.common import run_dir, set_torch_threads, stage_main, write_json
-from legged_design.stages.retrain import retrain_run_name
+from legged_design.stages.common import set_torch_threads, stage_main, write_json
 
 PAPER = {"baseline_m_s": 2.5083, "pea_m_s": 2.9876, "gain_percent": 19.11}
 
@@ -69,12 +69,12 @@ def velocity_sweep(train_dir: Path, vc: Any, torch_threads: int = 0) -> dict[str
 
 
 def evaluate_velocity(cfg: DictConfig) -> dict[str, Any]:
-    root = run_dir(cfg)
+    paths = RunPaths.of(cfg)
     vc = cfg.velocity
     runs: dict[str, dict[str, Any]] = {}
     for variant in cfg.retrain.variants:
         for seed in cfg.retrain.seeds:
-            d = root / retrain_run_name(variant, int(seed))
+            d = paths.retrain(variant, int(seed))
             print(f"[velocity] {d}")
             runs[f"{variant}_s{seed}"] = velocity_sweep(d, vc, int(cfg.train.torch_threads))
     table = []
@@ -99,8 +99,8 @@ def evaluate_velocity(cfg: DictConfig) -> dict[str, Any]:
     curriculum = {k: v.get("curriculum_max_lin_vel_x") for k, v in runs.items()}
     result = {"protocol": {k: vc[k] for k in vc}, "table": table, "runs": runs,
               "curriculum_max_lin_vel_x": curriculum, "paper": PAPER}
-    result["figure"] = str(plot_velocity_curves(runs, root / "eval" / "velocity.png"))
-    write_json(root / "eval" / "velocity.json", result)
+    result["figure"] = str(plot_velocity_curves(runs, paths.eval / "velocity.png"))
+    write_json(paths.eval / "velocity.json", result)
     for row in table:
         parts = [f"{v}: {row[v]['max_velocity_mean']:.3f} ± {row[v]['ci95']:.3f} m/s" for v in cfg.retrain.variants]
         print(f"[velocity] +{row['added_mass']:g} kg: " + ", ".join(parts)
@@ -131,7 +131,7 @@ def plot_velocity_curves(runs: dict[str, dict[str, Any]], path: Path) -> Path:
 
 @stage_main
 def main(cfg: DictConfig) -> None:
-    """Maximum forward velocity, PEA vs baseline: ``python -m legged_design.velocity``."""
+    """Maximum forward velocity, PEA vs baseline: ``python -m legged_design.stages.velocity``."""
     evaluate_velocity(cfg)
 
 

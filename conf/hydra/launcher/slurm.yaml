@@ -1,5 +1,5 @@
 # Cluster sweeps (hydra-submitit-launcher): one SLURM job per Hydra job, e.g.
-#   python -m legged_design.train -m hydra/launcher=slurm seed=0,1,2 'name=seed${seed}'
+#   python -m legged_design.stages.train -m hydra/launcher=slurm seed=0,1,2 'name=seed${seed}'
 defaults:
   - submitit_slurm
 timeout_min: 240

@@ -8,6 +8,9 @@ joints: [FL_HAA, FL_HFE, FL_KFE, FR_HAA, FR_HFE, FR_KFE]
 # Both HAA axes are +x (not mirrored), so hip roll flips sign; HFE/KFE axes are +y on both legs.
 mirror_index: [3, 4, 5, 0, 1, 2]
 mirror_sign: [-1, 1, 1, -1, 1, 1]
+# Spring design groups (paper Eq. 8-10): one (K, q0) pair per group, given for the first (left) joint; the
+# second (right) joint's rest angle is its mirror image, mirror_sign[right] * q0.
+spring_groups: {hip_roll: [FL_HAA, FR_HAA], hip_pitch: [FL_HFE, FR_HFE], knee: [FL_KFE, FR_KFE]}
 # Standing pose (rad). The hardware's nominal posture (HFE pi/4, KFE -pi/2) puts the whole-body CoM 19 mm
 # behind the point feet, so the robot tips back; 4.5 deg more hip flexion (HFE 0.8636) brings the CoM above
 # the feet. HAA axis height at this pose: 0.3366 m.
