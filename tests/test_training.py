@@ -2,13 +2,22 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
+from pathlib import Path
 
 import pytest
+from omegaconf import OmegaConf
 
+from legged_design.errors import InputError
 from legged_design.rl import CheckpointError, checkpoints
 from legged_design.stages.play import evaluate_walking
-from legged_design.stages.train import run_training
+from legged_design.stages.train import check_resume_config, run_training
+
+
+def _digests(directory: str | Path) -> dict[str, str]:
+    """Name -> SHA-256 of every file in ``directory``."""
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in Path(directory).iterdir() if p.is_file()}
 
 
 def test_two_iterations_write_a_checkpoint_and_resume(make_cfg):
@@ -56,8 +65,69 @@ def test_resume_skips_a_checkpoint_cut_short_by_a_kill(make_cfg):
     cfg.train.max_iterations = 3
     run_training(cfg)
     assert [p.name for p in checkpoints(train_dir)] == ["model_0.pt", "model_1.pt", "model_2.pt"]
+    assert (Path(train_dir) / "model_1.pt.corrupt").stat().st_size == 100
     progress = [json.loads(line)["iteration"] for line in open(f"{train_dir}/progress.jsonl")]
     assert progress == [0, 1, 2]
+
+
+def test_resume_with_another_network_is_refused_and_changes_nothing(make_cfg):
+    run_training(make_cfg("train.max_iterations=2"))
+    train_dir = Path(make_cfg().run_dir) / "train"
+    before = _digests(train_dir)
+    assert {"model_0.pt", "model_1.pt", "config.yaml"} <= set(before)
+    cfg = make_cfg("train.max_iterations=3", "train.actor.hidden_dims=[32,32]")
+    with pytest.raises(InputError) as caught:
+        run_training(cfg)
+    message = str(caught.value)
+    assert "\n" not in message
+    assert str(train_dir) in message
+    assert "train.actor.hidden_dims: [128, 128] -> [32, 32]" in message
+    assert "max_iterations" not in message  # a larger budget is how a run continues, not a difference
+    assert "name=" in message
+    assert _digests(train_dir) == before  # nothing renamed, rewritten or added
+    assert not list(train_dir.glob("*.corrupt"))
+
+
+def test_resume_ignores_the_budget_and_the_settings_of_later_stages(make_cfg):
+    run_training(make_cfg("train.max_iterations=1"))
+    train_dir = Path(make_cfg().run_dir) / "train"
+    saved = (train_dir / "config.yaml").read_bytes()
+    assert OmegaConf.load(train_dir / "config.yaml").velocity.num_envs != 3
+    run_training(make_cfg("train.max_iterations=2", "velocity.num_envs=3", "cot.num_envs=3", "train.torch_threads=1",
+                          "env.num_threads=1", "train.save_interval=2"))
+    progress = [json.loads(line)["iteration"] for line in open(train_dir / "progress.jsonl")]
+    assert progress == [0, 1]  # continued at iteration 1, not started over
+    assert (train_dir / "config.yaml").read_bytes() == saved  # still the record of how the run was made
+
+
+def test_resume_refusal_lists_three_differences_then_counts_the_rest(make_cfg, tmp_path):
+    OmegaConf.save(make_cfg(), tmp_path / "config.yaml", resolve=True)
+    check_resume_config(make_cfg("play.num_envs=7", "design.bo.budget=9", "retrain.max_iterations=5",
+                                 "rollout.num_envs=3", "train.max_iterations=50"), tmp_path)
+    changed = make_cfg("seed=3", "control.torque_limit=2.0", "env.num_envs=4", "train.algorithm.gamma=0.9",
+                       "train.critic.hidden_dims=[8]")
+    with pytest.raises(InputError) as caught:
+        check_resume_config(changed, tmp_path)
+    message = str(caught.value)
+    assert "\n" not in message
+    assert "(env.num_envs: 16 -> 4; control.torque_limit: 2.7 -> 2.0; train.algorithm.gamma: 0.99 -> 0.9 and 2 more)" \
+        in message
+
+
+def test_a_readable_checkpoint_that_does_not_fit_is_an_error_not_corruption(make_cfg):
+    run_training(make_cfg("train.max_iterations=2"))
+    train_dir = Path(make_cfg().run_dir) / "train"
+    (train_dir / "config.yaml").unlink()  # a run from before config.yaml was kept: no settings check
+    before = {k: v for k, v in _digests(train_dir).items() if k.endswith(".pt")}
+    with pytest.raises(InputError, match=r"model_1\.pt does not fit .*size mismatch"):
+        run_training(make_cfg("train.max_iterations=3", "train.actor.hidden_dims=[32,32]"))
+    assert {k: v for k, v in _digests(train_dir).items() if k.endswith(".pt")} == before
+    assert not list(train_dir.glob("*.corrupt"))
+    # with its own settings the old run resumes unchecked and gets its config.yaml back
+    run_training(make_cfg("train.max_iterations=3"))
+    progress = [json.loads(line)["iteration"] for line in open(train_dir / "progress.jsonl")]
+    assert progress == [0, 1, 2]
+    assert OmegaConf.load(train_dir / "config.yaml").train.actor.hidden_dims == [128, 128]
 
 
 def test_play_uses_the_control_type_the_policy_was_trained_with(make_cfg):

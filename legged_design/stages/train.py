@@ -3,7 +3,10 @@
 Writes ``<run_dir>/<stage>/``: ``model_<it>.pt`` checkpoints, TensorBoard events, ``config.yaml`` (resolved),
 ``progress.jsonl`` (one line per iteration: wall time, env steps, mean reward, tracking, curricula),
 ``curriculum.json`` and ``summary.json``. Re-running in the same run directory resumes from the last
-checkpoint (weights, optimiser, iteration and curricula) and finishes the remaining iterations.
+checkpoint (weights, optimiser, iteration and curricula) and finishes the remaining iterations. ``config.yaml``
+records how the checkpoints were made: it is written when a run starts afresh, and a resume whose training
+settings differ from it is refused (the budget, checkpoint spacing and thread counts may change: see
+:data:`RESUME_MAY_DIFFER`).
 """
 
 from __future__ import annotations
@@ -16,10 +19,11 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from rsl_rl.runners import OnPolicyRunner
 
 from legged_design.envs.legged_env import LeggedEnv
+from legged_design.errors import InputError
 from legged_design.rl import CheckpointError, checkpoints, last_checkpoint, runner_config
 from legged_design.stages.common import (
     run_dir,
@@ -30,6 +34,20 @@ from legged_design.stages.common import (
     write_json,
 )
 
+#: Sections of the configuration that shape the checkpoints: a resume must agree with ``config.yaml`` on them.
+RESUME_SECTIONS = ("robot", "env", "control", "rewards", "train", "seed")
+#: Keys of those sections a resume may change: the budget, checkpoint spacing, thread counts, and the
+#: initial weights (a resume starts from its own checkpoint, never from ``train.init_checkpoint``).
+RESUME_MAY_DIFFER = frozenset({
+    "train.max_iterations", "train.save_interval", "train.resume", "train.torch_threads", "env.num_threads",
+    "train.init_checkpoint",
+})
+_ABSENT = "(absent)"
+
+
+class ResumeError(InputError, ValueError):
+    """A run directory's checkpoints cannot be continued with this configuration."""
+
 
 def run_training(cfg: DictConfig, stage: str = "train") -> dict[str, Any]:
     """Train (or resume) a policy into ``<run_dir>/<stage>/``; return the summary."""
@@ -37,13 +55,17 @@ def run_training(cfg: DictConfig, stage: str = "train") -> dict[str, Any]:
     log_dir.mkdir(parents=True, exist_ok=True)
     seed_everything(int(cfg.seed))
     set_torch_threads(int(cfg.train.torch_threads))
-    save_config(cfg, log_dir / "config.yaml")
+    saved_config = log_dir / "config.yaml"
+    if cfg.train.resume and checkpoints(log_dir):
+        check_resume_config(cfg, log_dir)
 
     env = LeggedEnv(cfg)
     runner = OnPolicyRunner(env, runner_config(cfg.train), log_dir=str(log_dir), device="cpu")
 
     done_iterations = 0
     resume_from = _load_last_good_checkpoint(runner, log_dir, stage) if cfg.train.resume else None
+    if resume_from is None or not saved_config.is_file():
+        save_config(cfg, saved_config)  # a fresh start, or a run from before config.yaml was kept
     if resume_from is not None:
         done_iterations = int(runner.current_learning_iteration) + 1
         curriculum = log_dir / "curriculum.json"
@@ -109,18 +131,83 @@ def run_training(cfg: DictConfig, stage: str = "train") -> dict[str, Any]:
     return summary
 
 
+def check_resume_config(cfg: DictConfig, log_dir: Path) -> None:
+    """Refuse to resume ``log_dir`` when its ``config.yaml`` differs from ``cfg`` in a setting that shapes the
+    checkpoints (:data:`RESUME_SECTIONS` less :data:`RESUME_MAY_DIFFER`). A run without ``config.yaml`` (made
+    before it was kept) passes unchecked."""
+    saved = log_dir / "config.yaml"
+    if not saved.is_file():
+        return
+    differences = config_differences(OmegaConf.load(saved), cfg)
+    if not differences:
+        return
+    shown = "; ".join(f"{key}: {old} -> {new}" for key, old, new in differences[:3])
+    more = f" and {len(differences) - 3} more" if len(differences) > 3 else ""
+    raise ResumeError(
+        f"cannot resume {log_dir}: its checkpoints were trained with other settings ({shown}{more}); restore "
+        f"them (see {saved}) to continue, or train afresh under another run name (name=... or run_dir=...) "
+        f"or after deleting {log_dir}"
+    )
+
+
+def config_differences(saved: Any, cfg: Any) -> list[tuple[str, str, str]]:
+    """``(dotted key, saved value, new value)`` for every leaf of :data:`RESUME_SECTIONS` that differs, keys in
+    :data:`RESUME_MAY_DIFFER` aside. Both sides are compared as ``config.yaml`` stores them (resolved YAML)."""
+    old, new = _as_saved(saved), _as_saved(cfg)
+    out: list[tuple[str, str, str]] = []
+    for section in RESUME_SECTIONS:
+        _diff(old.get(section, _ABSENT), new.get(section, _ABSENT), section, out)
+    return [d for d in out if d[0] not in RESUME_MAY_DIFFER]
+
+
+def _as_saved(cfg: Any) -> dict[str, Any]:
+    return OmegaConf.to_container(OmegaConf.create(OmegaConf.to_yaml(cfg, resolve=True)))
+
+
+def _diff(old: Any, new: Any, key: str, out: list[tuple[str, str, str]]) -> None:
+    if isinstance(old, dict) and isinstance(new, dict):
+        for k in list(old) + [k for k in new if k not in old]:
+            _diff(old.get(k, _ABSENT), new.get(k, _ABSENT), f"{key}.{k}", out)
+    elif old != new:
+        out.append((key, _show(old), _show(new)))
+
+
+def _show(value: Any, width: int = 60) -> str:
+    text = value if value is _ABSENT else json.dumps(value)
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
 def _load_last_good_checkpoint(runner: OnPolicyRunner, log_dir: Path, stage: str) -> Path | None:
-    """Load the newest readable checkpoint into ``runner``. A file cut short by a kill during saving is renamed
-    ``*.pt.corrupt`` (kept for inspection) and the one before it is used."""
+    """Load the newest readable checkpoint into ``runner``. A file torch cannot read (cut short by a kill during
+    saving) is renamed ``*.pt.corrupt`` (kept for inspection) and the one before it is used. A readable one that
+    does not fit the networks of this configuration is an error: nothing is renamed."""
     for path in reversed(checkpoints(log_dir)):
         try:
-            runner.load(str(path))
-            return path
+            torch.load(path, map_location="cpu", weights_only=False)
         except (RuntimeError, EOFError, OSError, pickle.UnpicklingError) as err:
             bad = path.with_suffix(".pt.corrupt")
             path.rename(bad)
             print(f"[{stage}] checkpoint {path.name} is unreadable ({type(err).__name__}); moved to {bad.name}")
+            continue
+        try:
+            runner.load(str(path))
+        except (RuntimeError, KeyError, ValueError, TypeError) as err:
+            raise ResumeError(
+                f"checkpoint {path} does not fit this configuration ({_first_line(err)}); restore the network and "
+                f"observation settings it was trained with, or train afresh under another run name (name=... or "
+                f"run_dir=...)"
+            ) from err
+        return path
     return None
+
+
+def _first_line(err: BaseException) -> str:
+    """The head of a torch error, one line: its first line, and the first detail when that line only
+    introduces a list (``Error(s) in loading state_dict for MLPModel:``)."""
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    if not lines:
+        return type(err).__name__
+    return f"{lines[0]} {lines[1]}" if lines[0].endswith(":") and len(lines) > 1 else lines[0]
 
 
 def _truncate_progress(path: Path, iterations: int) -> None:
