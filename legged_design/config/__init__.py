@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from hydra.core.config_store import ConfigStore
 
-from legged_design.config.schema import Config
+from legged_design.config.schema import Config, check_known_keys
 from legged_design.resources import CONF_DIR
 
-__all__ = ["CONF_DIR", "register_configs"]
+__all__ = ["CONF_DIR", "check_known_keys", "register_configs"]
 
 
 def register_configs() -> None:

@@ -329,3 +329,33 @@ class Config:
     cot: CotConfig = field(default_factory=CotConfig)
     preset: str = MISSING
     """Name of the preset that sized this run (``conf/preset/``)."""
+
+
+def check_known_keys(cfg: Any, schema: type = Config) -> None:
+    """Refuse keys the schema does not define, naming the first one with its nearest valid spelling.
+
+    Hydra adds a key given with ``+`` (``+design.bo.budgett=5``) even to a structured node; without this check
+    the misspelt setting would be silently ignored. Mapping fields (``dict[str, ...]``) accept any key.
+    """
+    import dataclasses
+    import difflib
+    import typing
+
+    from omegaconf import DictConfig
+
+    from legged_design.errors import ConfigError
+
+    def walk(node: Any, cls: Any, prefix: str) -> None:
+        if not (isinstance(node, DictConfig) and dataclasses.is_dataclass(cls)):
+            return
+        hints = typing.get_type_hints(cls)
+        fields = {f.name for f in dataclasses.fields(cls)}
+        for key in node.keys():
+            name = f"{prefix}{key}"
+            if key not in fields:
+                close = difflib.get_close_matches(str(key), sorted(fields), n=1)
+                did = f"; did you mean {prefix}{close[0]}?" if close else f"; valid keys: {', '.join(sorted(fields))}"
+                raise ConfigError(f"unknown configuration key {name} (not a field of {cls.__name__}){did}")
+            walk(node._get_node(key), hints.get(key), f"{name}.")
+
+    walk(cfg, schema, "")

@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from legged_design.config import CONF_DIR
+from legged_design.config import CONF_DIR, check_known_keys
 from legged_design.errors import InputError
 from legged_design.jsonio import write_json  # noqa: F401 - re-exported for the stages
 
@@ -22,21 +22,69 @@ from legged_design.jsonio import write_json  # noqa: F401 - re-exported for the 
 def stage_main(func: Callable[[DictConfig], Any]) -> Callable[[], Any]:
     """Wrap ``func(cfg)`` as a Hydra entry point on ``conf/config.yaml``.
 
-    Known input errors (missing files, bad values) print one line naming the problem, not a traceback.
+    Input errors print one line naming the key or file and the fix, and exit with status 2, never a traceback:
+    an :class:`~legged_design.errors.InputError` raised by the stage, a key the schema does not know (also one
+    added with ``+``), and Hydra's own composition errors (unknown key, wrong type, missing config group
+    option). Any other exception is a programming error and keeps its traceback. ``LEGGED_DESIGN_DEBUG=1``
+    shows the traceback of input errors too.
     """
 
     @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
     def _main(cfg: DictConfig) -> Any:
-        try:
+        try:  # inside the job, so that Hydra does not report the failed job in lines of its own
+            check_known_keys(cfg)
             return func(cfg)
         except InputError as err:
-            if os.environ.get("LEGGED_DESIGN_DEBUG"):
-                raise
-            print(f"error: {err}", file=sys.stderr)
-            sys.exit(2)
+            _fail(err, str(err))
 
-    _main.__doc__ = func.__doc__
-    return _main
+    def entry() -> Any:
+        # Hydra reports its errors in several lines and exits 1; let them reach us instead
+        os.environ.setdefault("HYDRA_FULL_ERROR", "1")
+        try:
+            return _main()
+        except InputError as err:
+            _fail(err, str(err))
+        except Exception as err:  # noqa: BLE001 - only configuration errors are turned into one line
+            message = hydra_error_line(err)
+            if message is None:
+                raise
+            _fail(err, message)
+
+    entry.__doc__ = func.__doc__
+    return entry
+
+
+def _fail(err: BaseException, message: str) -> None:
+    if os.environ.get("LEGGED_DESIGN_DEBUG"):
+        raise err
+    print(f"error: {' '.join(message.split())}", file=sys.stderr)
+    sys.exit(2)
+
+
+def hydra_error_line(err: BaseException) -> str | None:
+    """One line for a Hydra / OmegaConf configuration error (naming the key and the fix), None for others."""
+    from hydra.errors import HydraException, MissingConfigException
+    from omegaconf.errors import ConfigKeyError, OmegaConfBaseException, ValidationError
+
+    cause = err.__cause__ if isinstance(err.__cause__, OmegaConfBaseException) else err
+    hint = "run with --cfg job to see the keys and their values"
+    if isinstance(cause, OmegaConfBaseException):
+        key = getattr(cause, "full_key", None) or ""
+        first = str(cause).splitlines()[0] if str(cause) else type(cause).__name__
+        where = f" ({str(err).splitlines()[0]})" if cause is not err and str(err) else ""
+        if isinstance(cause, ConfigKeyError):
+            return f"unknown configuration key {key or '?'}: {first}{where}; check its spelling ({hint})"
+        if isinstance(cause, ValidationError):
+            return f"configuration key {key or '?'} has a value of the wrong type: {first}{where}; {hint}"
+        return f"configuration error at {key or '?'}: {first}{where}; {hint}"
+    if isinstance(err, MissingConfigException):
+        options = getattr(err, "options", None)
+        valid = f"; valid: {', '.join(options)}" if options else ""
+        return f"{str(err).splitlines()[0]}{valid}"
+    if isinstance(err, HydraException):
+        lines = [line for line in str(err).splitlines() if line.strip()]
+        return "; ".join(lines[:2]) if lines else type(err).__name__
+    return None
 
 
 def seed_everything(seed: int) -> None:
