@@ -83,11 +83,8 @@ closed-loop: $(PY)  ## J of the design in closed loop (unchanged and retrained p
 report: $(PY)  ## figures and tables -> runs/$(NAME)/report/index.html
 	$(RUN).report $(OVR)
 
-report-check:  ## render the report in headless Chromium -> runs/$(NAME)/report/screenshot.png
-	chromium --headless --no-sandbox --disable-gpu --disable-quic --no-first-run --disable-background-networking \
-	  --disable-component-update --disable-sync --user-data-dir=$$(mktemp -d) --window-size=1200,3000 \
-	  --screenshot=runs/$(NAME)/report/screenshot.png file://$(CURDIR)/runs/$(NAME)/report/index.html
-	@echo "screenshot: runs/$(NAME)/report/screenshot.png"
+report-check: $(PY)  ## render the report in headless Chromium (installed if missing) -> runs/$(NAME)/report/screenshot.png
+	@$(PY) -m legged_design.analysis.browser runs/$(NAME)/report/index.html
 
 pipeline: $(PY)  ## all stages into runs/$(NAME)/, skipping finished ones
 	$(RUN).pipeline $(OVR)
