@@ -61,10 +61,22 @@ def _fail(err: BaseException, message: str) -> None:
     sys.exit(2)
 
 
+def _suggestion(cause: Any) -> str:
+    """``did you mean ...`` from the fields of the dataclass the unknown key was looked up in."""
+    import dataclasses
+    import difflib
+
+    cls, key = getattr(cause, "object_type", None), getattr(cause, "key", None)
+    if not (dataclasses.is_dataclass(cls) and key is not None):
+        return ""
+    close = difflib.get_close_matches(str(key), [f.name for f in dataclasses.fields(cls)], n=1)
+    return f"; did you mean {close[0]}?" if close else ""
+
+
 def hydra_error_line(err: BaseException) -> str | None:
     """One line for a Hydra / OmegaConf configuration error (naming the key and the fix), None for others."""
     from hydra.errors import HydraException, MissingConfigException
-    from omegaconf.errors import ConfigKeyError, OmegaConfBaseException, ValidationError
+    from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException, ValidationError
 
     cause = err.__cause__ if isinstance(err.__cause__, OmegaConfBaseException) else err
     hint = "run with --cfg job to see the keys and their values"
@@ -72,8 +84,8 @@ def hydra_error_line(err: BaseException) -> str | None:
         key = getattr(cause, "full_key", None) or ""
         first = str(cause).splitlines()[0] if str(cause) else type(cause).__name__
         where = f" ({str(err).splitlines()[0]})" if cause is not err and str(err) else ""
-        if isinstance(cause, ConfigKeyError):
-            return f"unknown configuration key {key or '?'}: {first}{where}; check its spelling ({hint})"
+        if isinstance(cause, ConfigKeyError | ConfigAttributeError):
+            return f"unknown configuration key {key or '?'}: {first}{where}{_suggestion(cause)}; {hint}"
         if isinstance(cause, ValidationError):
             return f"configuration key {key or '?'} has a value of the wrong type: {first}{where}; {hint}"
         return f"configuration error at {key or '?'}: {first}{where}; {hint}"
