@@ -1,11 +1,15 @@
 # legged_design: one target per pipeline stage. Every target creates the virtual environment when missing.
-# Variables: NAME (run name, outputs in runs/$(NAME)/), PRESET (quick | paper | tiny), ARGS (extra Hydra overrides).
+# Variables: NAME (run name, outputs in runs/$(NAME)/), PRESET (quick | paper | tiny), ARGS (extra Hydra overrides;
+# for benchmarks, extra flags). compare-optimizers also takes METHODS, SEEDS and BUDGET.
 PYTHON ?= python3
 VENV ?= .venv
 TORCH ?= torch==2.13.0
 NAME ?= default
 PRESET ?= quick
 ARGS ?=
+METHODS ?= composite composite_fb saas gp random grid
+SEEDS ?= 5
+BUDGET ?= 40
 PY := $(VENV)/bin/python
 RUN := $(PY) -m legged_design.stages
 OVR := name=$(NAME) preset=$(PRESET) $(ARGS)
@@ -62,8 +66,9 @@ rollout: $(PY)  ## stage 2: record q, qd, tau at each added mass -> runs/$(NAME)
 optimize: $(PY)  ## stage 3: BO of the PEA parameters per mass -> runs/$(NAME)/design/
 	$(RUN).optimize $(OVR)
 
-compare-optimizers: $(PY)  ## BO vs grid vs random on the +3 kg roll-out -> runs/$(NAME)/design/compare.json
-	$(PY) benchmarks/compare_optimizers.py --rollout runs/$(NAME)/rollouts/mass_3.npz --out runs/$(NAME)/design
+compare-optimizers: $(PY)  ## BO surrogates vs grid vs random on the +3 kg roll-out (METHODS, SEEDS, BUDGET) -> runs/$(NAME)/design/compare.json
+	$(PY) benchmarks/compare_optimizers.py --rollout runs/$(NAME)/rollouts/mass_3.npz --out runs/$(NAME)/design \
+	  --methods $(METHODS) --seeds $(SEEDS) --budget $(BUDGET) $(ARGS)
 
 bo-recovery: $(PY)  ## does BO recover a known optimal spring (synthetic roll-out) in the quick budget?
 	$(PY) benchmarks/bo_recovery.py $(ARGS)

@@ -1,8 +1,9 @@
-"""Compare BO (SAAS and standard GP), uniform random search and grid search on one replay cost.
+"""Compare BO surrogates (composite, fully Bayesian composite, SAAS, standard GP), uniform random search and grid search on one replay cost.
 
 For every seed each method gets the same cost (default objective configuration) on the same design box:
 
-* ``saas`` / ``gp``: :func:`legged_design.design.bo.run_bo` (seeded LHS of ``--num-initial`` points, then LogEI),
+* ``composite``, ``composite_fb``, ``saas``, ``gp`` (and ``*_rest``, in the (K, q0) coordinates):
+  :func:`legged_design.design.bo.run_bo` (seeded LHS of ``--num-initial`` points, then LogEI),
   ``--budget`` evaluations; run directories under ``<out>/<model>_seed<k>`` (a rerun resumes them).
 * ``random``: ``--budget`` uniform designs.
 * ``grid``: coordinate descent over the per-group 20 x 20 grids (the black-box form of the paper's grid
@@ -72,7 +73,7 @@ def summarize(seqs: list[np.ndarray], target: float, reference: float, budget: i
 #: BO variants by name: (surrogate model, search space).
 BO_METHODS = {
     "saas": ("saas", BOConfig.space), "gp": ("gp", BOConfig.space),
-    "composite": ("composite", BOConfig.space),
+    "composite": ("composite", BOConfig.space), "composite_fb": ("composite_fb", BOConfig.space),
     "saas_rest": ("saas", "stiffness_rest"), "gp_rest": ("gp", "stiffness_rest"),
     "composite_rest": ("composite", "stiffness_rest"),
 }

@@ -72,13 +72,14 @@ def check_composition(parts: np.ndarray, costs: np.ndarray, alpha: float) -> Non
 
 
 def fit_composite_model(X: torch.Tensor, parts: torch.Tensor, noise_variance_rel: float | None, seed: int,
-                        nuts: Callable[[Any, int], Any] | None = None) -> Any:
+                        nuts: Callable[[list[Any]], None] | None = None) -> Any:
     """``ModelListGP`` of six part GPs on unit coordinates ``X (n, 6)``, part values ``(n, 6)``.
 
     Without ``nuts`` each part is a MAP-fitted ``SingleTaskGP`` whose kernel sees the group's two coordinates
-    (``active_dims``). With ``nuts`` (a callable fitting a fully Bayesian model in place, given the model and the
-    part index) each part is a ``FullyBayesianSingleTaskGP`` that sees them through a ``FilterFeatures`` input
-    transform; the list is then an ensemble over the MCMC samples, which every part must share in number.
+    (``active_dims``). With ``nuts`` (a callable fitting a list of fully Bayesian models in place, e.g.
+    :func:`nuts_fit_jointly`) each part is a ``FullyBayesianSingleTaskGP`` that sees them through a
+    ``FilterFeatures`` input transform; the list is then an ensemble over the MCMC samples, which every part
+    shares in number.
     """
     from botorch.fit import fit_gpytorch_mll
     from botorch.models import ModelListGP, SingleTaskGP
@@ -106,9 +107,40 @@ def fit_composite_model(X: torch.Tensor, parts: torch.Tensor, noise_variance_rel
                 X, y, train_Yvar=yvar, outcome_transform=Standardize(m=1),
                 input_transform=FilterFeatures(feature_indices=torch.tensor([g, _NG + g])),
             )
-            nuts(m, k)
         models.append(m)
+    if nuts is not None:
+        nuts(models)
     return ModelListGP(*models)
+
+
+def nuts_fit_jointly(models: list[Any], warmup_steps: int, num_samples: int, thinning: int, max_tree_depth: int,
+                     seed: int) -> None:
+    """Fit independent fully Bayesian BoTorch GPs with ONE NUTS chain on their joint posterior.
+
+    The models share no parameter, so the joint posterior is the product of theirs and its samples are samples
+    of each; one chain compiles and adapts once instead of once per model. Each model's sample sites live in a
+    numpyro scope ``p<k>/`` and are loaded back into model k, thinned, as ``fit_fully_bayesian_model_nuts`` does.
+    """
+    import jax
+    from numpyro import handlers
+    from numpyro.infer import MCMC, NUTS
+
+    def joint() -> None:
+        for k, m in enumerate(models):
+            with handlers.scope(prefix=f"p{k}", divider="/"):
+                m.pyro_model.sample()
+
+    for m in models:
+        m.train()
+    mcmc = MCMC(NUTS(joint, dense_mass=True, max_tree_depth=max_tree_depth), num_warmup=warmup_steps,
+                num_samples=num_samples, progress_bar=False)
+    mcmc.run(jax.random.PRNGKey(seed))
+    samples = mcmc.get_samples()
+    for k, m in enumerate(models):
+        own = {name.split("/", 1)[1]: v for name, v in samples.items() if name.startswith(f"p{k}/")}
+        post = m.pyro_model.postprocess_mcmc_samples(mcmc_samples=own)
+        m.load_mcmc_samples({name: v[::thinning] for name, v in post.items()})
+        m.eval()
 
 
 def composite_acquisition(model: Any, best_cost: float, alpha: float, seed: int, mc_samples: int = 256) -> Any:

@@ -18,8 +18,8 @@ All surrogates see unit coordinates :math:`u \in [0, 1]^6` of ``design.bo.space`
     (:mod:`legged_design.design.composite`). Needs an objective that returns the six parts.
 ``composite_fb``
     The same composition with fully Bayesian part models: each part is a ``FullyBayesianSingleTaskGP``
-    (Matern-5/2 with ARD priors) on its group's two coordinates, fitted by NUTS; qLogEI of the composed J is
-    averaged over the MCMC ensemble.
+    (Matern-5/2 with ARD priors) on its group's two coordinates; the six are fitted by one NUTS chain on their
+    joint posterior (they share no parameter); qLogEI of the composed J is averaged over the MCMC ensemble.
 
 ``q = 1`` uses analytic ``LogExpectedImprovement`` for single-output models; ``q > 1`` and the composite models
 use ``qLogExpectedImprovement``. A deterministic replay cost gets a fixed noise variance
@@ -40,6 +40,7 @@ from legged_design.design.composite import (
     check_composition,
     composite_acquisition,
     fit_composite_model,
+    nuts_fit_jointly,
 )
 from legged_design.design.params import PARAM_NAMES
 
@@ -105,7 +106,7 @@ _NUTS_FITS = 0  # NUTS fits in this process, for the periodic JAX cache clearing
 
 
 def nuts_fit(model: Any, cfg: Any, seed: int) -> Any:
-    """Fit a fully Bayesian BoTorch model by NUTS with the loop's settings.
+    """Fit a fully Bayesian BoTorch model (or a list of them, jointly) by NUTS with the loop's settings.
 
     Every fit traces a fresh model closure, and JAX keeps the compiled executables, so memory and memory maps
     grow with the number of fits until the process dies; ``jax.clear_caches()`` after every
@@ -114,10 +115,12 @@ def nuts_fit(model: Any, cfg: Any, seed: int) -> Any:
     global _NUTS_FITS
     from botorch.fit import fit_fully_bayesian_model_nuts
 
-    fit_fully_bayesian_model_nuts(
-        model, max_tree_depth=int(cfg.max_tree_depth), warmup_steps=int(cfg.warmup_steps),
-        num_samples=int(cfg.num_samples), thinning=int(cfg.thinning), disable_progbar=True, seed=seed,
-    )
+    settings = {"max_tree_depth": int(cfg.max_tree_depth), "warmup_steps": int(cfg.warmup_steps),
+                "num_samples": int(cfg.num_samples), "thinning": int(cfg.thinning), "seed": seed}
+    if isinstance(model, list):
+        nuts_fit_jointly(model, **settings)
+    else:
+        fit_fully_bayesian_model_nuts(model, disable_progbar=True, **settings)
     _NUTS_FITS += 1
     every = int(getattr(cfg, "jax_clear_every", 0))
     if every > 0 and _NUTS_FITS % every == 0:
@@ -179,7 +182,7 @@ def _fit_composite(data: FitData, cfg: Any, seed: int) -> Any:
 def _fit_composite_fb(data: FitData, cfg: Any, seed: int) -> Any:
     enable_jax_x64()
     return fit_composite_model(data.X, _parts(data), cfg.noise_variance_rel, seed,
-                               nuts=lambda model, k: nuts_fit(model, cfg, seed + 101 * k))
+                               nuts=lambda models: nuts_fit(models, cfg, seed))
 
 
 def _composite_ei(model: Any, data: FitData, cfg: Any, q: int, seed: int) -> Any:
