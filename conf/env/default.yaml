@@ -3,7 +3,7 @@ num_envs: 1024
 num_threads: 0
 sim_dt: 0.005
 decimation: 2
-episode_length_s: 10.0     # short episodes: more start-ups, where robots fell (see README, Training)
+episode_length_s: 10.0     # short episodes: more start-ups, where robots fell (docs/RESULTS.md, training)
 gait_frequency: 1.5
 curriculum_interval: 250
 commands:
@@ -18,7 +18,7 @@ commands:
   small_command_threshold: 0.1
   curriculum: false    # the base policy learns a fixed range; retraining turns it on to push v_x up
   curriculum_threshold: 0.57  # legged_gym's 0.8 at σ = 0.25 allows a mean squared error of 0.056 (m/s)²; the
-  #                              same tolerance at σ = 0.1 is exp(-0.056/0.1) = 0.57 (0.8 stalled at 1.55 m/s)
+  #                              same tolerance at σ = 0.1 is exp(-0.056/0.1) = 0.57
   curriculum_step: 0.25
   curriculum_base_fraction: 0.25   # forward commands still drawn from ranges.lin_vel_x (keeps slow walking)
   max_lin_vel_x: 1.5

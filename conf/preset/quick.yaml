@@ -21,6 +21,6 @@ retrain:
 velocity:
   num_envs: 20
   v_step: 0.2
-  v_max: 6.0    # above the curriculum ceiling (4 m/s): with 3 or 4 m/s tops, policies still walked at the top command
+  v_max: 6.0    # above the curriculum ceiling (4 m/s), so that the sweep does not cap the maximum
 cot:
   num_envs: 30

@@ -24,7 +24,7 @@ scales:
 potentials: {}
 pbrs_gamma: 1.0
 only_positive_rewards: false
-tracking_sigma: 0.1          # exp(-err²/σ): 0.25 left a 20 % undershoot at 0.6 m/s (README, Training)
+tracking_sigma: 0.1          # exp(-err²/σ); the sharper kernel removes the undershoot of 0.25 (docs/RESULTS.md)
 kernel_sigma: 0.5
 base_height_target: 0.32
 feet_air_time_target: 0.25

@@ -66,8 +66,7 @@ class CommandsConfig:
     curriculum_step: float = 0.25
     curriculum_base_fraction: float = 0.25
     """Fraction of resampled forward commands drawn from the initial ``ranges.lin_vel_x`` however far the
-    curriculum has widened it: without it, policies pushed to 3.8 m/s forgot slow walking (85-100 % falls at
-    0-0.4 m/s)."""
+    curriculum has widened it, so that policies pushed to high speed keep slow walking (docs/RESULTS.md)."""
     max_lin_vel_x: float = 1.5
     """Ceiling of the forward command curriculum [m/s]."""
     min_lin_vel_x: float = -1.0
@@ -255,7 +254,7 @@ class RolloutConfig:
     torque_limit: float | None = None
     """Motor limit while recording; None: the control's own limit, the one the policy was trained with. A
     relaxed limit (e.g. 10 N·m) records the torque the policy asks for, but moves the policy off its training
-    distribution: the quick policy fell 74 % of the time at +1 kg with 10 N·m, 24 % with 2.7 N·m."""
+    distribution (docs/RESULTS.md, roll-out torque limit)."""
     checkpoint: str = ""
     fine_tune_iterations: int = 0
     """0: record the trained policy at every mass. N > 0: one policy per added mass, fine-tuned N iterations at

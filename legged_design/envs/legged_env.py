@@ -445,8 +445,8 @@ class LeggedEnv(VecEnv):
         """Widen the forward command range and the added mass when the last interval tracked well.
 
         legged_gym judges the episodes that ended since the last update; with synchronised resets and
-        ``episode_length_s`` = 10 s that is one judgement per 1000 policy steps, so a 200-iteration fine-tune
-        widens its range at most 4 times. Judging the running interval (every robot, every step) makes the
+        ``episode_length_s`` = 10 s that is one judgement per 1000 policy steps, so a short fine-tune widens
+        its range only a few times. Judging the running interval (every robot, every step) makes the
         pace set by ``curriculum_interval`` alone; it stays self-limiting, since a range the policy cannot
         track lowers the reward and stops the growth.
         """
