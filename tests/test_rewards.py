@@ -98,19 +98,54 @@ def test_pbrs_is_masked_on_episode_ends_and_discounted_otherwise():
     assert float(out[1]) == pytest.approx(0.9 * phi_now - phi_prev)
 
 
-def test_env_pbrs_masking_on_reset_steps(make_cfg):
-    """In the env, a step that ends an episode carries no shaping (the next state is a new episode)."""
-    env = LeggedEnv(make_cfg("env.num_envs=4", "rewards=pbrs", "env.episode_length_s=0.05"))
-    for _ in range(8):
-        _, _, done, _ = env.step(torch.zeros(4, 6))
-        if done.any():
-            break
-    assert done.any()
-    # the shaping sums of finished episodes were logged and zeroed; a done step adds nothing
-    before = {k: v.clone() for k, v in env.reward_manager.episode_sums.items()}
-    shaping = env.reward_manager.shaping.shaping(env, torch.ones(4, dtype=torch.bool))
-    assert all((v == 0).all() for v in shaping.values())
-    assert before
+def test_env_pbrs_shapes_running_steps_and_masks_reset_steps(make_cfg):
+    """In the env, a step that continues an episode carries w (γΦ(s') − Φ(s)) per potential, Φ computed here by
+    hand from the state; a step that ends an episode carries none (its successor is a new episode). One batch
+    holds both kinds of step."""
+    weights = {"orientation_kernel": 0.5, "base_height_kernel": 2.0, "joint_regularization": 1.0}
+    gamma = 0.9
+    env = LeggedEnv(make_cfg("env.num_envs=4", "rewards=pbrs", f"rewards.pbrs_gamma={gamma}",
+                             "rewards.potentials={" + ", ".join(f"{k}: {w}" for k, w in weights.items()) + "}"))
+    sigma, target, d = env.reward_cfg.kernel_sigma, env.reward_cfg.base_height_target, env.default_joint_pos
+
+    def phi(e) -> dict[str, torch.Tensor]:
+        g, z, q = e.projected_gravity, e.base_pos[:, 2], e.joint_pos
+
+        def k(x):
+            return torch.exp(-x ** 2 / sigma)
+
+        return {"orientation_kernel": torch.exp(-(g[:, 0] ** 2 + g[:, 1] ** 2) / sigma),
+                "base_height_kernel": k((z - target) / target),
+                "joint_regularization": 0.25 * (k(q[:, 0]) + k(q[:, 3]) + k(q[:, 0] + q[:, 3])
+                                                + k(q[:, 1] - d[1] + q[:, 4] - d[4]))}
+
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(3):  # leave the spawn pose
+        env.step(0.5 * torch.randn(4, 6, generator=gen))
+    env.episode_length_buf[[0, 2]] = env.max_episode_length  # envs 0 and 2 time out on the next step
+    seen = {}
+    real = env.reward_manager.shaping.shaping
+
+    def spy(e, done):
+        seen.update(done=done.clone(), phi_next=phi(e), out=real(e, done))  # s' before the resets
+        return seen["out"]
+
+    env.reward_manager.shaping.shaping = spy
+    phi_prev = phi(env)
+    sums = {k: v.clone() for k, v in env.reward_manager.episode_sums.items()}
+    _, _, done, _ = env.step(0.5 * torch.randn(4, 6, generator=gen))
+    assert done.tolist() == [True, False, True, False] and torch.equal(seen["done"], done)
+    running = ~done
+    assert set(seen["out"]) == set(weights)
+    for name, w in weights.items():
+        unmasked = w * (gamma * seen["phi_next"][name] - phi_prev[name])
+        out = seen["out"][name]
+        torch.testing.assert_close(out[running], unmasked[running])
+        assert (out[done] == 0).all()
+        assert (unmasked[done].abs() > 1e-3).all()  # the mask, not the states, makes it zero
+        # the running episodes accumulated the shaping (the finished ones were logged and zeroed)
+        delta = env.reward_manager.episode_sums[f"pbrs_{name}"] - sums[f"pbrs_{name}"]
+        torch.testing.assert_close(delta[running], out[running])
 
 
 def test_reward_configuration_errors():
