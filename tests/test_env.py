@@ -13,6 +13,7 @@ from legged_design.control import ControlError
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.envs.observations import ObservationError
 from legged_design.envs.springs import SpringFileError
+from legged_design.envs.symmetry import mirror_augmentation
 from legged_design.rewards.pbrs import RewardConfigError
 
 
@@ -97,6 +98,86 @@ def test_mirror_is_an_involution(make_cfg):
     for group in (env.obs_policy, env.obs_critic):
         x = group.compute(env)
         torch.testing.assert_close(group.mirror(env, group.mirror(env, x)), x)
+
+
+def test_mirror_of_a_left_leg_pose_is_the_right_leg_pose_with_hip_roll_negated(make_cfg):
+    """Joint order FL_HAA, FL_HFE, FL_KFE, FR_HAA, FR_HFE, FR_KFE; both hip-roll axes point forward, so the mirror
+    swaps the legs and negates hip roll; observations mirror about the sagittal plane term by term."""
+    left = [0.2, 0.5, -1.0, 0.0, 0.0, 0.0]
+    right = [0.0, 0.0, 0.0, -0.2, 0.5, -1.0]
+    default, paper = (LeggedEnv(make_cfg("env.num_envs=1", f"env/observations={o}")) for o in ("default", "paper"))
+    np.testing.assert_array_equal(default.robot.mirror_joints(np.array(left)), right)
+    _, mirrored_actions = mirror_augmentation(default, actions=torch.tensor([left]))
+    torch.testing.assert_close(mirrored_actions[1], torch.tensor(right))
+    half = np.sqrt(0.5)
+    # term: (value, its mirror image, worked out by hand)
+    by_hand = {
+        "commands": ([0.6, 0.2, 0.8], [0.6, -0.2, -0.8]),  # lateral velocity and yaw rate change sign
+        "base_lin_vel": ([0.5, 0.3, 0.1], [0.5, -0.3, 0.1]),
+        "base_ang_vel": ([0.1, 0.2, 0.3], [-0.1, 0.2, -0.3]),  # roll and yaw rates flip, pitch rate stays
+        "projected_gravity": ([0.1, 0.2, -0.97], [0.1, -0.2, -0.97]),  # leaning left becomes leaning right
+        "base_pos": ([1.0, 0.5, 0.3], [1.0, -0.5, 0.3]),
+        "base_quat": ([half, 0.0, 0.0, half], [half, 0.0, 0.0, -half]),  # yaw +90° becomes yaw -90°
+        "base_height": ([0.3], [0.3]),
+        "joint_pos": (left, right), "joint_vel": (left, right), "last_action": (left, right),
+        "foot_contact": ([1.0, 0.0], [0.0, 1.0]),  # left foot down becomes right foot down
+        "gait_phase": ([0.0, 1.0], [0.0, -1.0]),  # phase 0 becomes phase 1/2: the other leg leads
+        "friction": ([0.8], [0.8]), "added_mass": ([2.0], [2.0]),
+        "spring": ([0.5, 1.0, 2.0, 0.0, 0.0, 0.0, 0.1, 0.7, -1.4, 0.0, 0.0, 0.0],
+                   [0.0, 0.0, 0.0, 0.5, 1.0, 2.0, 0.0, 0.0, 0.0, -0.1, 0.7, -1.4]),
+    }
+    for env in (default, paper):
+        for group in (env.obs_policy, env.obs_critic):
+            names = [n for n, _ in group.layout()]
+            x = torch.tensor([sum((by_hand[n][0] for n in names), [])])
+            expected = torch.tensor([sum((by_hand[n][1] for n in names), [])])
+            torch.testing.assert_close(group.mirror(env, x), expected)
+
+
+def _mirror_state(env, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The state mirrored about the world x-z plane: base y, roll and yaw negated, legs swapped by the mirror map."""
+    b, v = env.base_qpos, env.base_qvel
+    qa, va = env.qpos_adr.numpy(), env.qvel_adr.numpy()
+    mq, mv = qpos.copy(), qvel.copy()
+    mq[b + 1] *= -1  # y
+    mq[[b + 4, b + 6]] *= -1  # quaternion (w, x, y, z): x and z flip, i.e. roll and yaw negated
+    mq[qa] = env.robot.mirror_joints(qpos[qa])
+    mv[v + 1] *= -1  # world-frame lateral velocity
+    mv[[v + 3, v + 5]] *= -1  # body-frame roll and yaw rates
+    mv[va] = env.robot.mirror_joints(qvel[va])
+    return mq, mv
+
+
+def test_mirrored_actions_from_a_mirrored_state_give_the_mirrored_trajectory(make_cfg):
+    """Robot 1 starts in the mirror image of robot 0's state and receives the mirrored actions: MuJoCo gives the
+    mirrored trajectory, and robot 1's observation is the mirror of robot 0's (the Bolt model is symmetric up to
+    its CAD inertias, so agreement is to a tolerance)."""
+    env = LeggedEnv(make_cfg("env.num_envs=2", "control=P", "env.domain_rand.randomize_friction=false",
+                             "env.domain_rand.push_robots=false", "env.observations.add_noise=false"))
+    gen = torch.Generator().manual_seed(3)
+    for _ in range(5):  # a generic state for robot 0: spawn yaw, joint noise and velocities, then a few steps
+        env.step(0.3 * torch.randn(2, 6, generator=gen))
+    q, qd = env.sim.qpos[0].copy(), env.sim.qvel[0].copy()
+    q[env.base_qpos + 1] = 0.1  # off the plane of symmetry (the floor is the same everywhere)
+    assert abs(q[env.base_qpos + 6]) > 1e-2  # and yawed
+    mq, mqd = _mirror_state(env, q, qd)
+    env.sim.reset(np.array([0, 1]), np.stack([q, mq]), np.stack([qd, mqd]))
+    env.commands_gen.set_fixed(torch.tensor([[0.4, 0.2, 0.5], [0.4, -0.2, -0.5]]))
+    with torch.inference_mode():  # the env's buffers are inference tensors
+        env.gait_phase[1] = torch.remainder(env.gait_phase[0] + 0.5, 1.0)
+    # the asymmetric inertias leave errors of about 2e-3 (q), 3e-2 (qd), 1e-2 (observations) after 20 steps; a
+    # mirror without the hip-roll sign flip is off by 2e-2, 0.8 and 0.1 or more at every step
+    for _ in range(20):
+        a = 0.5 * torch.randn(1, 6, generator=gen)
+        _, _, done, _ = env.step(torch.cat([a, a[:, env.mirror_index] * env.mirror_sign]))
+        assert not done.any()
+        mq, mqd = _mirror_state(env, env.sim.qpos[0], env.sim.qvel[0])
+        np.testing.assert_allclose(env.sim.qpos[1], mq, atol=5e-3)
+        np.testing.assert_allclose(env.sim.qvel[1], mqd, atol=0.1)
+        for group in (env.obs_policy, env.obs_critic):
+            obs = group.compute(env)
+            torch.testing.assert_close(obs[1:], group.mirror(env, obs[:1]), atol=3e-2, rtol=0)
+    assert np.abs(env.sim.qpos[0] - q).max() > 0.1  # the robots moved: a real trajectory, not a standstill
 
 
 def test_bad_inputs_give_one_line_errors(make_cfg, tmp_path):
