@@ -1,19 +1,40 @@
-"""The scale-out launcher configurations compose (local joblib and SLURM submitit)."""
+"""The scale-out launcher configurations (local joblib and SLURM submitit): they build their launcher, and the
+documented sweep becomes one job per seed, each with its own seed and run directory."""
 
 from __future__ import annotations
 
 import pytest
 from hydra import compose, initialize_config_dir
+from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.plugins.launcher import Launcher
+from hydra.utils import instantiate
 
 from legged_design.config import CONF_DIR
 
+#: The sweep of conf/hydra/launcher/slurm.yaml: ``-m hydra/launcher=... seed=0,1,2 'name=seed${seed}'``.
+SWEEP = ["seed=0,1,2", "name=seed${seed}"]
 
-@pytest.mark.parametrize(("launcher", "target"), [
+
+def sweep_jobs(launcher: str) -> list:
+    """The configurations of the jobs Hydra's basic sweeper makes of SWEEP (composed as each job would be)."""
+    parser = OverridesParser.create()
+    batches = BasicSweeper.split_arguments(parser.parse_overrides(SWEEP), max_batch_size=None)
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        return [compose("config", overrides=[f"hydra/launcher={launcher}", *job], return_hydra_config=True)
+                for batch in batches for job in batch]
+
+
+@pytest.mark.parametrize(("launcher", "plugin"), [
     ("parallel", "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher"),
     ("slurm", "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher"),
 ])
-def test_launcher_configs_compose(launcher, target):
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        cfg = compose("config", overrides=[f"hydra/launcher={launcher}", "seed=1"], return_hydra_config=True)
-    assert cfg.hydra.launcher._target_ == target
-    assert cfg.seed == 1
+def test_launcher_sweep_runs_one_job_per_seed_in_its_own_run_directory(launcher, plugin):
+    jobs = sweep_jobs(launcher)
+    assert [job.seed for job in jobs] == [0, 1, 2]
+    run_dirs = [str(job.run_dir) for job in jobs]
+    assert run_dirs == ["runs/seed0", "runs/seed1", "runs/seed2"]  # no two jobs write into one directory
+    assert [job.hydra.run.dir for job in jobs] == run_dirs  # Hydra's own output follows the run directory
+    built = instantiate(jobs[0].hydra.launcher)  # the plugin is installed and accepts every configured setting
+    assert isinstance(built, Launcher)
+    assert f"{type(built).__module__}.{type(built).__name__}" == plugin

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from omegaconf import OmegaConf
 
 from legged_design.analysis.energy import EnergyMeter, cost_of_transport
 from legged_design.envs.legged_env import LeggedEnv
@@ -57,24 +58,78 @@ def test_missing_or_malformed_theta_file(tmp_path, doc, message):
         spring_from_theta_file(path, load_robot("bolt"))
 
 
-def test_retrain_variants_and_velocity_protocol(make_cfg, tmp_path):
+def _leaves(cfg) -> dict[str, object]:
+    """Every leaf of a configuration by its dotted key, resolved."""
+    out: dict[str, object] = {}
+
+    def walk(node, prefix):
+        if isinstance(node, dict):
+            for key, value in node.items():
+                walk(value, f"{prefix}{key}.")
+        else:
+            out[prefix[:-1]] = node
+
+    walk(OmegaConf.to_container(cfg, resolve=True), "")
+    return out
+
+
+@pytest.mark.parametrize("law", ["P", "T"])
+def test_retrain_variants_change_only_the_spring_the_seed_and_the_recipe(make_cfg, tmp_path, law):
+    """pea = control S on the training law with the design file's spring, baseline = the same law without; both
+    take the run's seed and the retraining recipe (curricula, added mass up to the design mass, budget); nothing
+    else differs from the configuration they derive from, which stays untouched."""
+    path = write_theta(tmp_path)
+    cfg = make_cfg(f"control={law}", f"retrain.theta_file={path}", "retrain.design_mass=1.5",
+                   "retrain.max_iterations=7", "retrain.max_lin_vel_x=2.5")
+    before = _leaves(cfg)
+    assert before["env.domain_rand.added_mass_range"] == [0.0, 0.0] and before["control.type"] == law
+    recipe = {"env.commands.curriculum": True, "env.commands.max_lin_vel_x": 2.5,
+              "env.domain_rand.added_mass_range": [0.0, 1.5], "env.domain_rand.added_mass_curriculum": True,
+              "train.max_iterations": 7, "control.spring_base": law}
+    for seed in (0, 5):
+        for variant, own in (("pea", {"control.type": "S", "control.spring.theta_file": str(path)}),
+                             ("baseline", {"control.type": law})):
+            leaves = _leaves(variant_config(cfg, variant, seed))
+            assert set(leaves) == set(before)
+            changed = {k: v for k, v in leaves.items() if v != before[k]}
+            expected = {k: v for k, v in {"seed": seed, **recipe, **own}.items() if v != before[k]}
+            assert changed == expected, variant
+    assert _leaves(cfg) == before
+    # the simulation follows: the designed spring (right hip roll rest angle mirrored) on the same motor law
+    pea, base = LeggedEnv(variant_config(cfg, "pea", 0)), LeggedEnv(variant_config(cfg, "baseline", 0))
+    assert pea.law.base_law == base.law.base_law == law and pea.law.uses_spring and not base.law.uses_spring
+    np.testing.assert_allclose(pea.spring_stiffness[0].numpy(), [0.3, 1.2, 1.8, 0.3, 1.2, 1.8], rtol=1e-6)
+    np.testing.assert_allclose(pea.spring_rest_angle[0].numpy(), [0.1, 0.7, -1.4, -0.1, 0.7, -1.4], rtol=1e-6)
+    assert (base.spring_stiffness == 0).all()
+    with pytest.raises(ValueError, match="must be 'pea' or 'baseline'"):
+        variant_config(cfg, "springy", 0)
+
+
+def test_retrain_and_velocity_protocol(make_cfg, tmp_path):
     path = write_theta(tmp_path)
     cfg = make_cfg(f"retrain.theta_file={path}", "retrain.design_mass=1.0", "velocity.masses=[0.0,1.0]")
-    pea = variant_config(cfg, "pea", 0)
-    assert pea.control.type == "S" and pea.control.spring_base == "P"
-    assert list(pea.env.domain_rand.added_mass_range) == [0.0, 1.0]
-    base = variant_config(cfg, "baseline", 0)
-    assert base.control.type == "P"
     run_retraining(cfg)
     result = evaluate_velocity(cfg)
-    assert {r["added_mass"] for r in result["table"]} == {0.0, 1.0}
-    for row in result["table"]:
-        assert {"pea", "baseline", "gain_percent"} <= set(row)
-    curve = result["runs"]["pea_s0"]["masses"]["0.0"]["curve"]
-    assert [c["vx_cmd"] for c in curve] == [0.0, 0.2, 0.4]
-    assert isinstance(result["runs"]["pea_s0"]["masses"]["0.0"]["censored_by_v_max"], bool)
+    vc = cfg.velocity
     saved = json.loads((tmp_path / "run" / "eval" / "velocity.json").read_text())
-    assert saved["paper"]["gain_percent"] == pytest.approx(19.11)
+    assert {r["added_mass"] for r in result["table"]} == {0.0, 1.0}
+    for name, run in result["runs"].items():
+        for key, m in run["masses"].items():
+            curve = m["curve"]
+            assert [c["vx_cmd"] for c in curve] == pytest.approx([0.0, 0.2, 0.4])  # v_min..v_max by v_step
+            ok = [c for c in curve if c["fall_rate"] <= vc.max_fall_rate and np.isfinite(c["vx_mean"])]
+            assert m["max_velocity"] == max((c["vx_mean"] for c in ok), default=0.0)
+            assert m["censored_by_v_max"] == (bool(ok) and ok[-1] is curve[-1])
+            assert saved["runs"][name]["masses"][key]["max_velocity"] == pytest.approx(m["max_velocity"])
+    for row in result["table"]:
+        key = str(row["added_mass"])
+        per = {v: [result["runs"][f"{v}_s0"]["masses"][key]["max_velocity"]] for v in ("pea", "baseline")}
+        assert row["pea"]["per_seed"] == per["pea"] and row["baseline"]["per_seed"] == per["baseline"]
+        (p,), (b,) = per["pea"], per["baseline"]
+        if b > 0:
+            assert row["gain_percent"] == pytest.approx(100.0 * (p - b) / b)
+        else:
+            assert np.isnan(row["gain_percent"])
 
 
 def test_energy_meter_integrates_motor_work_exactly(make_cfg):
