@@ -30,6 +30,9 @@ test: $(PY)  ## run the test suite (tiny configs, real MuJoCo / rsl_rl / BoTorch
 test-all: $(PY)  ## the test suite including the slow end-to-end test
 	$(PY) -m pytest -q
 
+test-slow: $(PY)  ## only the slow tests (end-to-end pipeline, long BO runs)
+	$(PY) -m pytest -q -m slow
+
 lint: $(PY)  ## ruff
 	$(VENV)/bin/ruff check legged_design tests benchmarks
 

@@ -66,6 +66,7 @@ def _assert_recovered(theta: np.ndarray) -> None:
     assert np.all(q0_err < 0.05), q0_err
 
 
+@pytest.mark.slow
 def test_gp_bo_recovers_known_optimum(objective, tmp_path):
     cfg = _cfg(space="stiffness_rest", num_initial=10, budget=60, num_restarts=4, raw_samples=256)
     res = run_bo(objective, BOX, cfg, tmp_path)
@@ -73,6 +74,7 @@ def test_gp_bo_recovers_known_optimum(objective, tmp_path):
     _assert_recovered(res.theta)
 
 
+@pytest.mark.slow
 def test_composite_bo_recovers_known_optimum_on_the_default_box_in_20_evaluations(tmp_path):
     """Per-group part GPs in (K, c = K q0): the whole default box, where one GP on J fails at 100 evaluations."""
     ro = synthetic_rollout(10, 4.0, 100.0, theta_star=THETA_STAR, amplitude=[0.4] * 6, seed=1)
@@ -115,7 +117,8 @@ def test_history_and_outputs(objective, tmp_path):
         run_bo(objective, BOX, _cfg(resume=False), tmp_path)
 
 
-@pytest.mark.parametrize("fail_after", [3, 7])  # killed in the initial design / in the BO phase
+# killed in the initial design (slow: a third run of the loop) / in the BO phase
+@pytest.mark.parametrize("fail_after", [pytest.param(3, marks=pytest.mark.slow), 7])
 def test_kill_and_resume_loses_and_repeats_nothing(objective, tmp_path, fail_after):
     ref_dir, run_dir = tmp_path / "ref", tmp_path / "run"
     ref = run_bo(Recorder(objective), BOX, _cfg(), ref_dir)
@@ -176,6 +179,7 @@ def test_qbatch_uses_qlogei(objective, tmp_path):
     assert its == [0, 0, 1, 1]
 
 
+@pytest.mark.slow
 def test_saas_model_runs_and_logs_lengthscales(objective, tmp_path):
     cfg = _cfg(model="saas", num_initial=5, budget=6, warmup_steps=32, num_samples=32, thinning=8, tensorboard=True)
     res = run_bo(objective, BOX, cfg, tmp_path)
@@ -205,3 +209,24 @@ def test_optimize_rollout_end_to_end_and_table1(tmp_path):
     cfg.added_mass = 2.0
     with pytest.raises(BOError, match="recorded with 3.0"):
         optimize_rollout(path, cfg, tmp_path / "design" / "2")
+
+
+@pytest.mark.parametrize("model", ["saas", "composite"])
+def test_saas_and_composite_surrogates_fit_and_propose_in_one_small_bo_step(objective, tmp_path, model):
+    """Fast stand-ins for the slow SAAS and composite runs above: the real surrogate (SAAS on a tiny NUTS chain)
+    fits the initial design and proposes one design inside the box; SAAS logs its length-scales."""
+    cfg = _cfg(model=model, num_initial=5, budget=6, warmup_steps=16, num_samples=16, thinning=8,
+               tensorboard=model == "saas")
+    res = run_bo(objective, BOX, cfg, tmp_path)
+    assert res.n_evaluations == 6 and [r["phase"] for r in res.history] == ["init"] * 5 + ["bo"]
+    last = res.history[-1]
+    assert last["model"] == model and last["fit_time_s"] > 0 and np.isfinite(last["cost"])
+    theta = np.asarray(last["theta"])
+    assert np.all(theta >= BOX.lower - 1e-9) and np.all(theta <= BOX.upper + 1e-9)
+    if model == "saas":
+        from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+        ev = EventAccumulator(str(tmp_path / "tensorboard"))
+        ev.Reload()
+        lengthscales = [t for t in ev.Tags()["scalars"] if t.startswith("BO/lengthscale/")]
+        assert len(lengthscales) == 6 and "BO/lengthscale/K_knee" in lengthscales
