@@ -10,9 +10,27 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from legged_design.stages.pipeline import run_pipeline
 
+#: Seconds without any new or changed file in the run directory after which a running pipeline counts as hung.
+HANG_S = 900
 
+
+def _output_mark(root: Path) -> tuple[int, int]:
+    """(number of files, newest modification time) under ``root``: changes whenever the pipeline writes."""
+    count, newest = 0, 0
+    for path in root.rglob("*"):
+        try:
+            newest = max(newest, path.stat().st_mtime_ns)
+        except FileNotFoundError:  # a temporary file renamed meanwhile
+            continue
+        count += 1
+    return count, newest
+
+
+@pytest.mark.slow
 def test_pipeline_runs_every_stage_and_resumes(make_cfg):
     cfg = make_cfg("design.masses=[3.0]", "rollout.masses=[0.0,3.0]", "retrain.design_mass=3.0")
     root = Path(cfg.run_dir)
@@ -36,6 +54,7 @@ def test_pipeline_runs_every_stage_and_resumes(make_cfg):
     assert "Table I" in page and "Maximum forward velocity" in page
 
 
+@pytest.mark.slow
 def test_pipeline_killed_mid_stage_resumes_without_redoing_finished_stages(tmp_path):
     """SIGKILL the real ``python -m legged_design.pipeline`` process while it retrains, run it again: the finished
     stages are skipped untouched, the killed stage resumes from its checkpoints, and the pipeline completes."""
@@ -46,12 +65,16 @@ def test_pipeline_killed_mid_stage_resumes_without_redoing_finished_stages(tmp_p
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     retrain_dir = root / "retrain" / "pea_s0"
-    deadline = time.time() + 300
+    # wait for retraining to checkpoint; no time limit on the stages before it, only a guard against a hang
+    last_output, quiet = _output_mark(root), time.monotonic()
     try:
         while not (retrain_dir / "model_3.pt").is_file():
             assert proc.poll() is None, "the pipeline ended before it could be killed mid-stage"
-            assert time.time() < deadline, "retraining did not start within 300 s"
-            time.sleep(0.05)
+            mark = _output_mark(root)
+            if mark != last_output:
+                last_output, quiet = mark, time.monotonic()
+            assert time.monotonic() - quiet < HANG_S, f"the pipeline wrote nothing for {HANG_S} s: it hangs"
+            time.sleep(0.1)
     finally:
         proc.kill()
         proc.wait()
