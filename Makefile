@@ -14,7 +14,7 @@ PY := $(VENV)/bin/python
 RUN := $(PY) -m legged_design.stages
 OVR := name=$(NAME) preset=$(PRESET) $(ARGS)
 
-.PHONY: help install test test-all lint bench bench-env bench-objective compare-rewards train play eval-walk tensorboard \
+.PHONY: help install test test-all test-slow lint bench bench-env bench-objective compare-rewards train play eval-walk tensorboard \
         rollout optimize compare-optimizers bo-recovery retrain velocity cot closed-loop report report-check pipeline clean-runs
 
 help:  ## list the targets

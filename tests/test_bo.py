@@ -211,7 +211,7 @@ def test_optimize_rollout_end_to_end_and_table1(tmp_path):
         optimize_rollout(path, cfg, tmp_path / "design" / "2")
 
 
-@pytest.mark.parametrize("model", ["saas", "composite"])
+@pytest.mark.parametrize("model", [pytest.param("saas", marks=pytest.mark.slow), "composite"])
 def test_saas_and_composite_surrogates_fit_and_propose_in_one_small_bo_step(objective, tmp_path, model):
     """Fast stand-ins for the slow SAAS and composite runs above: the real surrogate (SAAS on a tiny NUTS chain)
     fits the initial design and proposes one design inside the box; SAAS logs its length-scales."""
