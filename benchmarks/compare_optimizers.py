@@ -1,4 +1,5 @@
-"""Compare BO surrogates (composite, fully Bayesian composite, SAAS, standard GP), uniform random search and grid search on one replay cost.
+"""Compare BO surrogates (composite, fully Bayesian composite, SAAS, standard GP), uniform random search and grid
+search on one replay cost.
 
 For every seed each method gets the same cost (default objective configuration) on the same design box:
 
