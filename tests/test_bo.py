@@ -160,7 +160,7 @@ def test_resume_refuses_changed_settings(objective, tmp_path):
 
 
 def test_budget_smaller_than_initial_design_is_rejected(objective, tmp_path):
-    with pytest.raises(ValueError, match=r"bo\.budget = 3 is smaller than bo\.num_initial = 5"):
+    with pytest.raises(ValueError, match=r"bo\.budget = 3 is smaller than design\.bo\.num_initial = 5"):
         run_bo(objective, BOX, _cfg(budget=3), tmp_path)
 
 

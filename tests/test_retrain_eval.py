@@ -45,8 +45,8 @@ def test_s_control_with_a_theta_file_applies_the_designed_spring(make_cfg, tmp_p
 @pytest.mark.parametrize(("doc", "message"), [
     (None, "not found; run the optimize stage"),
     ("{not json", "not valid JSON"),
-    ({"hip_roll": {"stiffness": 1.0}}, "entry 'hip_roll' with 'stiffness' and 'rest_angle' is missing"),
-    ({**THETA, "knee": {"stiffness": -1.0, "rest_angle": 0.0}}, "knee.stiffness=-1.0 is negative"),
+    ({"hip_roll": {"stiffness": 1.0}}, "theta.json: design dict entry 'hip_roll' lacks 'rest_angle'"),
+    ({**THETA, "knee": {"stiffness": -1.0, "rest_angle": 0.0}}, "knee.stiffness = -1.0 is negative"),
 ])
 def test_missing_or_malformed_theta_file(tmp_path, doc, message):
     from legged_design.envs.springs import spring_from_theta_file
@@ -160,7 +160,8 @@ def test_optimize_on_the_closed_loop_objective(make_cfg):
     """BO whose every evaluation is a batched simulation of the trained policy with the candidate springs."""
     cfg = make_cfg("design.closed_loop.enabled=true", "design.added_mass=3.0", "design.closed_loop.robots=2",
                    "design.closed_loop.candidates=2", "design.closed_loop.duration_s=0.3",
-                   "design.closed_loop.settle_s=0.1", "design.bo.budget=5", "design.bo.num_initial=4")
+                   "design.closed_loop.settle_s=0.1", "design.bo.budget=5", "design.bo.num_initial=4",
+                   "design.closed_loop.model=gp")
     run_training(cfg)
     out = run_optimize(cfg)
     theta_file = Path(out["3.0"])

@@ -116,6 +116,8 @@ class ClosedLoopConfig:
     duration_s: float = 5.0  # measured window per candidate [s]
     settle_s: float = 1.0  # settling time before measuring [s]
     fall_penalty: float = 20.0  # added to J per unit fall rate (J covers only samples before a fall)
+    model: str = "saas"  # surrogate of the closed-loop BO (replaces bo.model): "saas" or "gp"; the composite
+    #                      surrogates need the replay objective's separable parts, which a policy couples
 
 
 @dataclass
@@ -255,5 +257,8 @@ def validate_design_config(cfg: Any, prefix: str = "design") -> None:
     for name in ("robots", "candidates"):
         if int(_get(cl, name)) < 1:
             raise DesignConfigError(f"{prefix}.closed_loop.{name} = {_get(cl, name)} must be >= 1")
+    if _get(cl, "model") not in ("saas", "gp"):
+        raise DesignConfigError(f"{prefix}.closed_loop.model = {_get(cl, 'model')!r}; valid: saas, gp (the "
+                                "composite surrogates need the replay objective's separable parts)")
     if _finite(_get(cl, "duration_s"), f"{prefix}.closed_loop.duration_s") <= 0.0:
         raise DesignConfigError(f"{prefix}.closed_loop.duration_s must be > 0 s")

@@ -77,6 +77,7 @@ def optimize_closed_loop(cfg: DictConfig, design: DesignConfig, mass: float) -> 
     out = paths.design_run(mass, int(cfg.seed), closed_loop=True)
     print(f"[optimize] closed loop, +{mass:g} kg -> {out}")
     bo = design.bo
+    bo.model = cl.model  # a policy couples the joints: no composite surrogate here
     bo.eval_batch_size = max(int(bo.eval_batch_size), int(cl.candidates))  # fill the batched simulation
     info = {"objective": "closed_loop", "policy": str(checkpoint), "robots_per_candidate": cl.robots,
             "duration_s": cl.duration_s, "settle_s": cl.settle_s, "command": list(cfg.rollout.command),
