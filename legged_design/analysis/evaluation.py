@@ -57,6 +57,9 @@ class PolicyRun:
     """(N,) bool: the robot fell during the measured window."""
     substeps: dict[str, np.ndarray] = field(default_factory=dict)
     """With substep recording: q, qd, tau, tau_spring (T·decimation, N, nj) and dt_substep."""
+    envelope_binding: np.ndarray | None = None
+    """(N,) share of each robot's joint-substeps (settling included) at which the motor's torque-speed envelope
+    bound the torque; None without the envelope."""
 
     @property
     def num_robots(self) -> int:
@@ -71,6 +74,7 @@ class PolicyRun:
             base_height=self.base_height[:, idx], motor_torque=self.motor_torque[:, idx],
             joint_vel=self.joint_vel[:, idx], alive=self.alive[:, idx], fell=self.fell[idx],
             substeps={k: (v[:, idx] if np.ndim(v) >= 2 else v) for k, v in self.substeps.items()},
+            envelope_binding=None if self.envelope_binding is None else self.envelope_binding[idx],
         )
 
 
@@ -99,6 +103,7 @@ def run_policy(env: LeggedEnv, policy: Any, command: Any, added_mass: Any, durat
     env.set_fixed_command(command)
     env.set_fixed_added_mass(added_mass)
     obs = env.reset_all()
+    env.envelope_binding_fraction()  # count this run's substeps only
     recorder = _SubstepRecorder() if record_substeps else None
     hooks = [h for h in (recorder, meter) if h is not None]
 
@@ -127,12 +132,14 @@ def run_policy(env: LeggedEnv, policy: Any, command: Any, added_mass: Any, durat
             rec["qd"].append(env.joint_vel.numpy().copy())
             rec["alive"].append(alive)
     env.substep_hook = None
+    envelope_binding = env.envelope_binding_fraction()
     if meter is not None:
         meter.finish(env.sim.qpos[:, env.qpos_adr.numpy()].copy())
     run = PolicyRun(
         dt=env.dt, command=env.commands_gen.fixed.numpy().copy(), added_mass=env.fixed_added_mass.numpy().copy(),
         base_lin_vel=np.stack(rec["lin"]), base_ang_vel=np.stack(rec["ang"]), base_height=np.stack(rec["z"]),
         motor_torque=np.stack(rec["tau"]), joint_vel=np.stack(rec["qd"]), alive=np.stack(rec["alive"]), fell=fell,
+        envelope_binding=envelope_binding,
     )
     if recorder is not None and recorder.q:
         run.substeps = {
@@ -172,6 +179,9 @@ def tracking_summary(run: PolicyRun, torque_limit: float) -> dict[str, float]:
         "base_height_mean": _masked_mean(run.base_height, ok),
         "torque_abs_p99": float(np.quantile(tau, 0.99)),
         "torque_saturation_fraction": float(np.mean(tau >= torque_limit - 1e-6)),
+        "joint_speed_abs_p99": float(np.quantile(np.abs(run.joint_vel[ok]), 0.99)) if ok.any() else float("nan"),
+        "motor_envelope_binding_fraction": None if run.envelope_binding is None
+        else float(np.mean(run.envelope_binding)),
         "robots": run.num_robots,
         "duration_s": run.alive.shape[0] * run.dt,
     }

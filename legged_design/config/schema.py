@@ -152,6 +152,10 @@ class ControlConfig:
     kd: dict[str, float] = field(default_factory=lambda: {"HAA": 0.2, "HFE": 0.2, "KFE": 0.2})
     torque_limit: float = 2.7
     """Motor torque limit [N·m] (Bolt: 2.7)."""
+    motor_envelope: bool = True
+    """Limit the motor torque, at every physics substep, by the drive's torque-speed envelope (bus voltage and
+    back-EMF) and the joint velocity limit of ``robot.yaml``
+    (:meth:`~legged_design.robots.description.ActuatorConstants.torque_bounds`); False: a constant limit."""
     clip_actions: float = 10.0
     spring: SpringConfig = field(default_factory=SpringConfig)
 

@@ -98,6 +98,11 @@ class LeggedEnv(VecEnv):
         self.mirror_index = torch.as_tensor(self.robot.mirror_index)
         self.mirror_sign = torch.tensor(self.robot.mirror_sign, dtype=torch.float32)
         self.torque_limit = float(c.torque_limit)
+        # the drive's torque-speed envelope, applied per substep through each simulation's actuator force range
+        self.motor_envelope = bool(getattr(c, "motor_envelope", False))
+        self._forcerange = self.sim.expand("actuator_forcerange") if self.motor_envelope else None
+        self._envelope_bound = np.zeros(self.num_envs)  # per robot: joint-substeps the envelope bound the torque
+        self._envelope_substeps = 0
         self._action_scale = torch.tensor(self.law.action_scale, dtype=torch.float64)
         self._ctrl_offset = torch.tensor(
             self.law.default_joint_pos if self.law.base_law == "P" else np.zeros(nj), dtype=torch.float64
@@ -252,7 +257,7 @@ class LeggedEnv(VecEnv):
     def _simulate(self, actions: torch.Tensor) -> np.ndarray:
         """Run ``decimation`` substeps; return the ids of diverged simulations."""
         sim, law = self.sim, self.law
-        if law.base_law != "V" and self.substep_hook is None:
+        if law.base_law != "V" and self.substep_hook is None and self._forcerange is None:
             sim.t_ctrl.copy_(actions.double() * self._action_scale + self._ctrl_offset)
             return sim.step(self.decimation)
         a = actions.double().numpy()
@@ -261,15 +266,42 @@ class LeggedEnv(VecEnv):
         qd_prev = sim.qvel[:, vadr].copy()
         for _ in range(self.decimation):
             q0, qd0 = sim.qpos[:, qadr].copy(), sim.qvel[:, vadr].copy()
+            if self._forcerange is not None:
+                lo, hi = self._apply_envelope(qd0)
             if law.base_law == "V":
                 sim.ctrl[:] = law.velocity_torque(a, qd0, qd_prev, self.sim_dt)
             else:
                 sim.ctrl[:] = law.ctrl_from_action(a)
             diverged.append(sim.step(1))
+            if self._forcerange is not None:
+                self._count_envelope(sim.actuator_force, lo, hi)
             qd_prev = qd0
             if self.substep_hook is not None:
                 self.substep_hook(q0, qd0, sim.actuator_force.copy(), sim.qfrc_spring[:, vadr].copy())
         return np.unique(np.concatenate(diverged))
+
+    def _apply_envelope(self, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Set every simulation's actuator force range to the motor's torque bounds at joint speeds ``qd``."""
+        lo, hi = self.robot.actuator.torque_bounds(qd, self.torque_limit)
+        self._forcerange[..., 0] = lo
+        self._forcerange[..., 1] = hi
+        return lo, hi
+
+    def _count_envelope(self, force: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Count joint-substeps whose motor torque sat on a bound the envelope made tighter than the limit."""
+        eps = 1e-9
+        tight_hi = (hi < self.torque_limit - eps) & (force >= hi - eps)
+        tight_lo = (lo > -self.torque_limit + eps) & (force <= lo + eps)
+        self._envelope_bound += np.count_nonzero(tight_hi | tight_lo, axis=1)
+        self._envelope_substeps += 1
+
+    def envelope_binding_fraction(self, reset: bool = True) -> np.ndarray | None:
+        """Per robot, the share of joint-substeps since the last call at which the torque-speed envelope bound the
+        motor torque (None without the envelope or before any step)."""
+        n, bound = self._envelope_substeps * self.num_actions, self._envelope_bound
+        if reset:
+            self._envelope_bound, self._envelope_substeps = np.zeros(self.num_envs), 0
+        return None if not self.motor_envelope or n == 0 else bound / n
 
     def _refresh_state(self, ids: torch.Tensor | None = None) -> None:
         """Read the state views into float32 tensors; with ``ids``, only those rows (in place)."""
@@ -401,10 +433,12 @@ class LeggedEnv(VecEnv):
         """Episode-weighted means of the episode logs since the last call (for progress files)."""
         logs, self._metric_logs = self._metric_logs, []
         total = sum(n for _, n in logs)
-        if not total:
-            return {}
         keys = {k for log, _ in logs for k in log}
-        return {k: sum(log.get(k, 0.0) * n for log, n in logs) / total for k in sorted(keys)}
+        out = {k: sum(log.get(k, 0.0) * n for log, n in logs) / total for k in sorted(keys)} if total else {}
+        binding = self.envelope_binding_fraction()
+        if binding is not None:
+            out["Motor/envelope_binding_fraction"] = float(binding.mean())
+        return out
 
     def curriculum_state(self) -> dict[str, Any]:
         """What a resumed run needs to continue the curricula where they were."""

@@ -39,9 +39,38 @@ class ActuatorConstants:
     phase_resistance: float
     """Phase resistance R [Ω] used for Joule losses."""
     velocity_limit: float
-    """Joint speed limit [rad/s]."""
+    """Joint speed limit [rad/s]: the drive stops motoring beyond it (the firmware's speed setting)."""
     armature: float
     """Rotor inertia reflected to the joint [kg·m²]."""
+    bus_voltage: float = 0.0
+    """Driver supply voltage [V]; 0 leaves the torque-speed envelope out."""
+    speed_constant: float = 0.0
+    """Motor speed constant kV [rpm/V]; the back-EMF constant is 60 / (2π kV) V·s/rad (motor side)."""
+
+    def torque_bounds(self, qd: np.ndarray, torque_limit: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        r"""Lowest and highest joint torque the motor can produce at joint speed ``qd`` [N·m].
+
+        A DC-equivalent model of the drive: the winding (line-to-line resistance :math:`2R`) sees the bus
+        voltage :math:`V` minus the back-EMF :math:`k_e N \dot q`, so the current lies in
+        :math:`[(-V - k_e N \dot q) / 2R,\ (V - k_e N \dot q) / 2R]`, and within the current limit
+        :math:`\pm	au_{lim} / (N K_t)`; torque is :math:`N K_t i`. Driving along the motion therefore fades to
+        zero at the no-load speed :math:`V / (k_e N)` while braking gains headroom. Beyond ``velocity_limit`` the
+        drive stops pushing along the motion (the firmware's speed setting).
+        """
+        limit = self.torque_limit if torque_limit is None else float(torque_limit)
+        qd = np.asarray(qd, dtype=np.float64)
+        hi = np.full(qd.shape, limit)
+        lo = -hi
+        if self.bus_voltage > 0.0 and self.speed_constant > 0.0:
+            k_e = 60.0 / (2.0 * np.pi * self.speed_constant)
+            gain = self.gear_ratio * self.torque_constant / (2.0 * self.phase_resistance)
+            emf = k_e * self.gear_ratio * qd
+            hi = np.minimum(hi, gain * (self.bus_voltage - emf))
+            lo = np.maximum(lo, gain * (-self.bus_voltage - emf))
+        if self.velocity_limit > 0.0:
+            hi = np.where(qd >= self.velocity_limit, np.minimum(hi, 0.0), hi)
+            lo = np.where(qd <= -self.velocity_limit, np.maximum(lo, 0.0), lo)
+        return lo, hi
 
     @property
     def joule_scale(self) -> float:

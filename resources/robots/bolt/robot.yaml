@@ -29,4 +29,6 @@ actuator:
   gear_ratio: 9.0            # two-stage belt 3:1 x 3:1
   phase_resistance: 0.2324751  # Ohm, phase-neutral
   velocity_limit: 69.8       # rad/s at the joint (6 krpm motor setting)
+  bus_voltage: 24.0          # V, driver supply
+  speed_constant: 300.0      # rpm/V (kV) of the T-Motor Antigravity 4004: back-EMF 60/(2 pi kV) V s/rad
   armature: 0.00036207       # kg·m², 81 x rotor inertia
