@@ -102,6 +102,9 @@ class DomainRandConfig:
     """Added base mass drawn per episode from this range [kg] (the upper end follows the mass curriculum)."""
     added_mass_curriculum: bool = False
     """Grow the upper end of the added mass from ``added_mass_start`` to ``added_mass_range[1]``."""
+    added_mass_curriculum_mode: str = "global"
+    """``global``: one upper end for all robots, grown when the whole population tracks well and rarely falls;
+    ``per_robot``: a level per robot, promoted and demoted on its own episodes (``envs/curriculum.py``)."""
     added_mass_start: float = 0.0
     added_mass_step: float = 0.25
     push_robots: bool = True

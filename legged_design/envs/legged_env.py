@@ -31,8 +31,10 @@ from tensordict import TensorDict
 from legged_design.config.schema import EnvConfig, RewardsConfig
 from legged_design.control import ControlError, ControlLaw, check_spring, make_control_law
 from legged_design.envs.commands import CommandGenerator
+from legged_design.envs.curriculum import MassLevels
 from legged_design.envs.observations import ObservationGroup
 from legged_design.envs.quaternion import from_yaw, rotate_inverse
+from legged_design.errors import ConfigError
 from legged_design.rewards.manager import RewardManager
 from legged_design.robots.description import RobotDescription, load_robot
 from legged_design.sim.batch_sim import BatchSim
@@ -128,6 +130,13 @@ class LeggedEnv(VecEnv):
             raise ValueError(f"env.domain_rand.added_mass_range=[{lo}, {hi}] must satisfy 0 <= low <= high")
         self.added_mass_hi = float(dr.added_mass_start if dr.added_mass_curriculum else hi)
         self.added_mass_lo = float(lo)
+        mode = str(getattr(dr, "added_mass_curriculum_mode", "global"))
+        if mode not in ("global", "per_robot"):
+            raise ConfigError(f"env.domain_rand.added_mass_curriculum_mode={mode!r}; valid: global, per_robot")
+        self.mass_levels: MassLevels | None = None
+        if dr.added_mass_curriculum and mode == "per_robot":
+            self.mass_levels = MassLevels(self.num_envs, lo, hi, float(dr.added_mass_step),
+                                          float(env_cfg.commands.curriculum_threshold), self.gen)
         self.fixed_added_mass: torch.Tensor | None = None
 
         # ---------------------------------------------------------------- buffers
@@ -240,6 +249,8 @@ class LeggedEnv(VecEnv):
         extras: dict[str, Any] = {"time_outs": self.time_outs.clone(), "log": {}}
         reset_ids = torch.nonzero(done).flatten()
         if len(reset_ids):
+            if self.mass_levels is not None:
+                self._judge_mass_levels(reset_ids)
             extras["log"] = self._episode_log(reset_ids)
             self.reset_idx(reset_ids)
         if len(diverged):
@@ -412,6 +423,8 @@ class LeggedEnv(VecEnv):
             self._geom_friction[np_ids, :, 0] = mu.double().numpy()[:, None]
         if self.fixed_added_mass is not None:
             mass = self.fixed_added_mass[ids]
+        elif self.mass_levels is not None:
+            mass = self.mass_levels.sample(ids)
         else:
             mass = self.added_mass_lo + (self.added_mass_hi - self.added_mass_lo) * torch.rand(n, generator=self.gen)
         if (mass != self.added_mass[ids]).any():
@@ -420,12 +433,23 @@ class LeggedEnv(VecEnv):
             self._body_mass[np_ids, self.base_id] = self._base_mass + mass.double().numpy()
             self.sim.set_const(np_ids)
 
+    def _judge_mass_levels(self, ids: torch.Tensor) -> None:
+        """Move the robots whose episodes end up or down a mass level on their own tracking and falls."""
+        scale = self.reward_manager.scales.get("tracking_lin_vel")
+        sums = self.reward_manager.episode_sums.get("tracking_lin_vel")
+        steps = self.episode_length_buf[ids].clamp(min=1).float()
+        ratio = sums[ids] / (steps * scale) if scale and sums is not None else torch.zeros(len(ids))
+        self.mass_levels.update(ids, ratio, self.terminated[ids].clone())
+
     def _episode_log(self, ids: torch.Tensor) -> dict[str, float]:
         log = self.reward_manager.pop_episode_sums(ids, self.episode_length_s)
         log["Episode_Termination/fall"] = float(self.terminated[ids].float().mean())
         log["Episode_Termination/time_out"] = float(self.time_outs[ids].float().mean())
         log["Curriculum/max_lin_vel_x"] = self.commands_gen.lin_vel_x[1]
         log["Curriculum/max_added_mass"] = self.added_mass_hi
+        if self.mass_levels is not None:
+            for k, v in self.mass_levels.statistics().items():
+                log[f"Curriculum/{k}"] = v
         self._metric_logs.append((log, len(ids)))
         return log
 
@@ -442,13 +466,18 @@ class LeggedEnv(VecEnv):
 
     def curriculum_state(self) -> dict[str, Any]:
         """What a resumed run needs to continue the curricula where they were."""
-        return {"lin_vel_x": list(self.commands_gen.lin_vel_x), "added_mass_hi": self.added_mass_hi,
-                "common_step_counter": self.common_step_counter}
+        state = {"lin_vel_x": list(self.commands_gen.lin_vel_x), "added_mass_hi": self.added_mass_hi,
+                 "common_step_counter": self.common_step_counter}
+        if self.mass_levels is not None:
+            state["mass_levels"] = self.mass_levels.state()
+        return state
 
     def load_curriculum_state(self, state: dict[str, Any]) -> None:
         self.commands_gen.lin_vel_x = [float(v) for v in state["lin_vel_x"]]
         self.added_mass_hi = float(state["added_mass_hi"])
         self.common_step_counter = int(state["common_step_counter"])
+        if self.mass_levels is not None and "mass_levels" in state:
+            self.mass_levels.load_state(state["mass_levels"])
 
     def _accumulate_curricula(self, diverged: np.ndarray) -> None:
         value = self.reward_manager.step_values.get("tracking_lin_vel")
@@ -491,7 +520,7 @@ class LeggedEnv(VecEnv):
         self.commands_gen.update_curriculum(tracking, max_tracking)
         dr = self.env_cfg.domain_rand
         good = tracking > self.env_cfg.commands.curriculum_threshold * max_tracking and falls < 0.1
-        if dr.added_mass_curriculum and good:
+        if dr.added_mass_curriculum and self.mass_levels is None and good:
             self.added_mass_hi = min(self.added_mass_hi + dr.added_mass_step, float(dr.added_mass_range[1]))
 
     # ================================================================== observations

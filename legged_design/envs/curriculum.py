@@ -1,0 +1,73 @@
+"""Per-robot added-mass levels: a payload curriculum judged on each robot's own episodes.
+
+Like legged_gym's terrain levels (and mjlab's ``terrain_levels_vel``), every robot carries a level
+:math:`\\ell \\in \\{0, \\dots, L\\}`; at the end of each of its episodes the robot moves
+
+* **up** one level when it did not fall and tracked its forward command well (mean ``tracking_lin_vel`` reward
+  at least ``promote_ratio`` of its maximum),
+* **down** one level when it fell,
+* nowhere otherwise,
+
+and its next episode carries an added base mass drawn uniformly from its level's band
+:math:`[(\\ell - 1)\\,\\Delta m, \\ell\\,\\Delta m] \\cap [m_{lo}, m_{hi}]` (level 0 carries :math:`m_{lo}`). Unlike a
+shared upper bound, which stalls as soon as a few robots fall at the frontier, the population spreads over the
+levels it can carry, and each robot is pushed exactly as far as it succeeds.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import torch
+
+from legged_design.errors import ConfigError
+
+
+class MassLevels:
+    """Added-mass levels of ``num_envs`` robots (state on the CPU, float32 masses)."""
+
+    def __init__(self, num_envs: int, mass_lo: float, mass_hi: float, step: float, promote_ratio: float,
+                 generator: torch.Generator | None = None, start_level: int = 0) -> None:
+        if step <= 0.0:
+            raise ConfigError(f"env.domain_rand.added_mass_step = {step} must be > 0 for per-robot mass levels")
+        if not 0.0 <= mass_lo <= mass_hi:
+            raise ConfigError(f"env.domain_rand.added_mass_range = [{mass_lo}, {mass_hi}] must satisfy 0 <= lo <= hi")
+        self.mass_lo, self.mass_hi, self.step = float(mass_lo), float(mass_hi), float(step)
+        self.max_level = max(0, math.ceil((self.mass_hi - self.mass_lo) / self.step - 1e-9))
+        self.promote_ratio = float(promote_ratio)
+        self.gen = generator
+        self.levels = torch.full((num_envs,), min(int(start_level), self.max_level), dtype=torch.long)
+
+    def update(self, ids: torch.Tensor, tracking_ratio: torch.Tensor, fell: torch.Tensor) -> None:
+        """Promote or demote the robots ``ids`` whose episodes just ended."""
+        up = (~fell) & (tracking_ratio >= self.promote_ratio)
+        self.levels[ids] = (self.levels[ids] + up.long() - fell.long()).clamp(0, self.max_level)
+
+    def band(self, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Lower and upper added mass [kg] of the robots' level bands."""
+        lv = self.levels[ids].float()
+        hi = (self.mass_lo + lv * self.step).clamp(max=self.mass_hi)
+        lo = (self.mass_lo + (lv - 1.0) * self.step).clamp(min=self.mass_lo)
+        return lo, hi
+
+    def sample(self, ids: torch.Tensor) -> torch.Tensor:
+        """Added masses for the next episodes of ``ids``."""
+        lo, hi = self.band(ids)
+        return lo + (hi - lo) * torch.rand(len(ids), generator=self.gen)
+
+    def statistics(self) -> dict[str, float]:
+        """Mean and maximum level mass and the share of robots at the top level."""
+        mass = (self.mass_lo + self.levels.float() * self.step).clamp(max=self.mass_hi)
+        return {"mean_level_mass": float(mass.mean()), "max_level_mass": float(mass.max()),
+                "share_at_top": float((self.levels == self.max_level).float().mean())}
+
+    def state(self) -> dict[str, Any]:
+        return {"levels": self.levels.tolist()}
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        levels = torch.as_tensor(state["levels"], dtype=torch.long)
+        if levels.shape != self.levels.shape:
+            raise ConfigError(f"saved mass levels are for {levels.numel()} robots, this run has "
+                              f"{self.levels.numel()}; resume with the same env.num_envs")
+        self.levels = levels.clamp(0, self.max_level)

@@ -1,0 +1,63 @@
+"""Per-robot added-mass levels: promotion on good tracking without a fall, demotion on a fall, bands, resume."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from legged_design.envs.curriculum import MassLevels
+from legged_design.envs.legged_env import LeggedEnv
+from legged_design.errors import ConfigError
+
+
+def test_levels_move_up_on_good_tracking_down_on_falls_and_stay_otherwise():
+    levels = MassLevels(4, 0.0, 3.0, 0.25, promote_ratio=0.57, start_level=2)
+    assert levels.max_level == 12
+    ids = torch.arange(4)
+    levels.update(ids, tracking_ratio=torch.tensor([0.9, 0.9, 0.3, 0.3]), fell=torch.tensor([False, True, False, True]))
+    assert levels.levels.tolist() == [3, 1, 2, 1]  # promoted, demoted (a fall wins over tracking), kept, demoted
+    levels.update(torch.tensor([1]), torch.tensor([0.0]), torch.tensor([True]))
+    levels.update(torch.tensor([1]), torch.tensor([0.0]), torch.tensor([True]))
+    assert levels.levels[1] == 0  # never below level 0
+    top = MassLevels(1, 0.0, 1.0, 0.25, promote_ratio=0.5, start_level=4)
+    top.update(torch.tensor([0]), torch.tensor([1.0]), torch.tensor([False]))
+    assert top.levels[0] == top.max_level == 4  # never above the top
+
+
+def test_masses_are_drawn_from_each_robots_band():
+    gen = torch.Generator().manual_seed(0)
+    levels = MassLevels(3, 0.5, 3.0, 0.5, promote_ratio=0.57, generator=gen)
+    levels.levels = torch.tensor([0, 2, 5])
+    lo, hi = levels.band(torch.arange(3))
+    assert lo.tolist() == [0.5, 1.0, 2.5] and hi.tolist() == [0.5, 1.5, 3.0]
+    draws = torch.stack([levels.sample(torch.arange(3)) for _ in range(200)])
+    assert torch.all(draws >= lo) and torch.all(draws <= hi) and draws[:, 2].std() > 0.1
+
+
+def test_bad_settings_and_a_resume_with_other_robot_counts_are_refused():
+    with pytest.raises(ConfigError, match="added_mass_step"):
+        MassLevels(2, 0.0, 3.0, 0.0, 0.5)
+    levels = MassLevels(2, 0.0, 3.0, 0.25, 0.5)
+    with pytest.raises(ConfigError, match="env.num_envs"):
+        levels.load_state({"levels": [1, 2, 3]})
+
+
+def test_the_env_judges_each_robot_on_its_own_episode(make_cfg):
+    cfg = make_cfg("env.num_envs=4", "env.domain_rand.added_mass_curriculum=true",
+                   "env.domain_rand.added_mass_curriculum_mode=per_robot", "env.domain_rand.added_mass_range=[0,2]",
+                   "env.domain_rand.push_robots=false")
+    env = LeggedEnv(cfg)
+    env.reset_all()
+    assert env.mass_levels is not None and torch.all(env.added_mass == 0.0)  # level 0 carries the lower end
+    env.mass_levels.levels[:] = 3
+    manager = env.reward_manager
+    scale = manager.scales["tracking_lin_vel"]
+    env.episode_length_buf[:] = 10
+    manager.episode_sums["tracking_lin_vel"][:] = torch.tensor([10 * scale, 10 * scale, 0.0, 0.0])
+    env.terminated[:] = torch.tensor([False, True, False, True])
+    env._judge_mass_levels(torch.arange(4))
+    assert env.mass_levels.levels.tolist() == [4, 2, 3, 2]
+    env.reset_idx(torch.arange(4))
+    lo, hi = env.mass_levels.band(torch.arange(4))
+    assert torch.all(env.added_mass >= lo) and torch.all(env.added_mass <= hi) and env.added_mass[0] > 0.75
+    assert env.curriculum_state()["mass_levels"]["levels"] == [4, 2, 3, 2]
