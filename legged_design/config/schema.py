@@ -307,6 +307,33 @@ class CotConfig:
 
 
 @dataclass
+class StaticsConfig:
+    """The physics ceiling of payload (``legged_design.analysis.statics``): the least peak motor torque that holds
+    double and single support quasi-statically, over the admissible poses, per added base mass."""
+
+    masses: list[float] = field(default_factory=lambda: [0.25 * i for i in range(17)])
+    """Added base masses [kg] (default 0, 0.25, ..., 4)."""
+    friction: float = 1.0
+    """Friction coefficient μ of the (linearised) contact cone."""
+    design_file: str = ""
+    """Spring design (``theta.json``) to compare with no spring; empty: the run's ``design/mass_3/theta.json`` when
+    it exists, else none."""
+    swing_clearance: float = 0.02
+    """Least height of the swing foot in single support [m]."""
+    max_base_tilt: float = 1.0
+    """Largest tilt of the base from upright in an admissible pose [rad] (the episode termination's)."""
+    knee_flexion_min: float = 0.0
+    """Least flexion of the stance knees [rad]; 0 admits the whole MJCF range, straight knees included."""
+    foot_separation_min: float = 0.05
+    """Least lateral distance between the feet in the base frame [m] (no crossed legs)."""
+    random_starts: int = 2
+    """Seeded random starts of the pose search at the first mass (beside the nominal, straighter, deeper and
+    previous-mass starts)."""
+    design_box_mass: float = 3.0
+    """Added mass of the design-box check: can a design of ``design.bounds`` hold the stances under the limit?"""
+
+
+@dataclass
 class Config:
     """Root configuration shared by all stages."""
 
@@ -326,6 +353,7 @@ class Config:
     retrain: RetrainConfig = field(default_factory=RetrainConfig)
     velocity: VelocityConfig = field(default_factory=VelocityConfig)
     cot: CotConfig = field(default_factory=CotConfig)
+    statics: StaticsConfig = field(default_factory=StaticsConfig)
     preset: str = MISSING
     """Name of the preset that sized this run (``conf/preset/``)."""
 
