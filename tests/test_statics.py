@@ -211,6 +211,7 @@ def test_the_no_spring_impossible_from_mass_is_monotone_in_the_motor_limit(sweep
     row = sweep["rows"][-1]["single"]["no_spring"]
     assert set(row["motor_torque"]) == set(sweep["rows"][0]["double"]["no_spring"]["pose"]["joint_pos"])
     assert row["min_peak_torque"] <= row["nominal_peak_torque"] + 1e-9
+    assert row["nominal_admissible"] is True
 
 
 def test_bad_input_is_one_line_naming_it(tmp_path, robot):

@@ -672,8 +672,8 @@ def _named(robot: RobotDescription, x: np.ndarray | None) -> dict[str, float] | 
     return None if x is None else {n: float(v) for n, v in zip(robot.joint_names, x, strict=True)}
 
 
-def _case_json(robot: RobotDescription, sm: StaticsModel, opt: StanceOptimum, nominal: SupportResult
-               ) -> dict[str, Any]:
+def _case_json(robot: RobotDescription, sm: StaticsModel, opt: StanceOptimum, nominal: SupportResult,
+               nominal_admissible: bool) -> dict[str, Any]:
     ps, r = opt.pose, opt.result
     stance_sites = robot.foot_sites[:1] if ps.stance == "single" else robot.foot_sites
     out: dict[str, Any] = {
@@ -690,6 +690,7 @@ def _case_json(robot: RobotDescription, sm: StaticsModel, opt: StanceOptimum, no
                            else {s: f.tolist() for s, f in zip(stance_sites, r.forces, strict=True)}),
         "nominal_peak_torque": nominal.peak if nominal.feasible else None,
         "nominal_motor_torque": _named(robot, nominal.motor_torque),
+        "nominal_admissible": nominal_admissible,
     }
     if r.theta is not None:
         out["theta"] = theta_to_dict(r.theta)
@@ -759,7 +760,7 @@ def statics_sweep(robot: RobotDescription, masses: Sequence[float], theta: np.nd
                 if opt.result.feasible:
                     previous[(stance, case)] = opt.pose.q
                 nom = support_lp(nominal, options.friction, spring=spr)
-                row[stance][case] = _case_json(robot, sm, opt, nom)
+                row[stance][case] = _case_json(robot, sm, opt, nom, bool(np.min(nominal.admissible) >= -1e-9))
         rows.append(row)
         if progress is not None:
             progress(format_row(row))
