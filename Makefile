@@ -15,7 +15,7 @@ RUN := $(PY) -m legged_design.stages
 OVR := name=$(NAME) preset=$(PRESET) $(ARGS)
 
 .PHONY: help install test test-all test-slow lint bench bench-env bench-objective compare-rewards train play eval-walk tensorboard \
-        rollout optimize compare-optimizers bo-recovery retrain velocity cot statics closed-loop report report-check pipeline clean-runs
+        rollout optimize compare-optimizers bo-recovery retrain velocity cot payload statics closed-loop report report-check pipeline clean-runs
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-20s %s\n", $$1, $$2}'
@@ -84,6 +84,9 @@ velocity: $(PY)  ## maximum forward velocity, baseline vs PEA -> runs/$(NAME)/ev
 
 cot: $(PY)  ## cost of transport over velocities and masses -> runs/$(NAME)/eval/cot.json
 	$(RUN).cot $(OVR)
+
+payload: $(PY)  ## payload capacity of the retrained policies, PEA vs baseline -> runs/$(NAME)/eval/payload.json
+	$(RUN).payload $(OVR)
 
 statics: $(PY)  ## least motor torque that holds a stance per added mass, no spring vs design -> runs/$(NAME)/eval/statics.json
 	$(RUN).statics $(OVR)

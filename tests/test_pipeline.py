@@ -41,7 +41,7 @@ def test_pipeline_runs_every_stage_and_resumes(make_cfg):
     state = run_pipeline(cfg)
     assert checkpoint.stat().st_mtime == first_mtime  # training was not redone
     assert set(state["stages"]) == {"train", "eval-walk", "rollout", "optimize", "retrain", "velocity", "cot",
-                                    "closed-loop", "report"}
+                                    "payload", "statics", "closed-loop", "report"}
     for path in ("train/eval.json", "rollouts/mass_3.npz", "design/mass_3/theta.json", "design/table1.md",
                  "retrain/pea_s0/summary.json", "retrain/baseline_s0/summary.json", "eval/velocity.json",
                  "eval/cot.json", "eval/closed_loop.json", "report/index.html", "report/report.md"):

@@ -24,3 +24,6 @@ velocity:
   v_max: 6.0    # above the curriculum ceiling (4 m/s), so that the sweep does not cap the maximum
 cot:
   num_envs: 30
+payload:
+  num_envs: 20
+  mass_step: 0.5

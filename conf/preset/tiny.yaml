@@ -32,3 +32,12 @@ cot:
   settle_s: 0.1
   velocities: [0.3, 0.6]
   masses: [0.0, 3.0]
+payload:
+  num_envs: 2
+  duration_s: 0.3
+  settle_s: 0.1
+  max_mass: 0.5
+  mass_step: 0.25
+statics:
+  masses: [0.0, 3.0]
+  random_starts: 0

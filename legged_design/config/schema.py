@@ -314,6 +314,25 @@ class CotConfig:
 
 
 @dataclass
+class PayloadConfig:
+    """Payload capacity of the retrained policies (``legged_design.analysis.payload``)."""
+
+    num_envs: int = 50
+    """Robots per (command, mass) pair."""
+    duration_s: float = 10.0
+    settle_s: float = 2.0
+    max_mass: float = 4.0
+    """Heaviest added base mass of the grid [kg]."""
+    mass_step: float = 0.25
+    max_fall_rate: float = 0.05
+    """A (command, mass) pair passes when at most this fraction of its robots falls."""
+    commands: list[str] = field(default_factory=lambda: ["stand", "walk_0.3", "walk_0.6", "turn_0.5"])
+    """Commands evaluated (names of ``analysis.payload.COMMANDS``)."""
+    required: list[str] = field(default_factory=lambda: ["stand", "walk_0.3", "turn_0.5"])
+    """Commands the overall capacity needs: the smallest of their capacities."""
+
+
+@dataclass
 class StaticsConfig:
     """The physics ceiling of payload (``legged_design.analysis.statics``): the least peak motor torque that holds
     double and single support quasi-statically, over the admissible poses, per added base mass."""
@@ -361,6 +380,7 @@ class Config:
     velocity: VelocityConfig = field(default_factory=VelocityConfig)
     cot: CotConfig = field(default_factory=CotConfig)
     statics: StaticsConfig = field(default_factory=StaticsConfig)
+    payload: PayloadConfig = field(default_factory=PayloadConfig)
     preset: str = MISSING
     """Name of the preset that sized this run (``conf/preset/``)."""
 

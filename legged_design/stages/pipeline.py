@@ -1,8 +1,8 @@
 """Stage ``pipeline`` (``make pipeline``): every stage in order into one run directory.
 
-train → eval-walk → rollout → optimize → retrain → velocity → cot → closed-loop → report. A finished stage is
-recorded in ``<run_dir>/pipeline.json`` (with its wall time) and skipped on the next run; an interrupted stage is
-re-entered and resumes from what it had saved (checkpoints, roll-out files, BO histories). The
+train → eval-walk → rollout → optimize → retrain → velocity → cot → payload → statics → closed-loop → report. A
+finished stage is recorded in ``<run_dir>/pipeline.json`` (with its wall time) and skipped on the next run; an
+interrupted stage is re-entered and resumes from what it had saved (checkpoints, roll-out files, BO histories). The
 ``PIPELINE_STAGES`` environment variable (comma-separated stage names) restricts a run to some stages.
 """
 
@@ -22,10 +22,12 @@ from legged_design.stages.closed_loop import check_designs
 from legged_design.stages.common import stage_main, write_json
 from legged_design.stages.cot import evaluate_cot
 from legged_design.stages.optimize import run_optimize
+from legged_design.stages.payload import evaluate_payload
 from legged_design.stages.play import evaluate_walking
 from legged_design.stages.report import build_report
 from legged_design.stages.retrain import run_retraining
 from legged_design.stages.rollout import record_rollouts
+from legged_design.stages.statics import evaluate_statics
 from legged_design.stages.train import run_training
 from legged_design.stages.velocity import evaluate_velocity
 
@@ -46,6 +48,8 @@ STAGES: list[tuple[str, Callable[[DictConfig], Any]]] = [
     ("retrain", run_retraining),
     ("velocity", evaluate_velocity),
     ("cot", evaluate_cot),
+    ("payload", evaluate_payload),
+    ("statics", evaluate_statics),
     ("closed-loop", check_designs),
     ("report", build_report),
 ]

@@ -203,6 +203,29 @@ def build_report(cfg: DictConfig) -> Path:
     else:
         doc.missing("velocity protocol", "make velocity")
 
+    # ------------------------------------------------------------------ payload and its physics ceiling
+    doc.h(2, "4b. Payload: capacity and the quasi-static ceiling")
+    payload = _load(paths.eval / "payload.json")
+    if payload:
+        rows = []
+        for variant, v in payload["variants"].items():
+            rows.append([variant, v["capacity_kg"]["mean"], v["capacity_kg"]["ci95"], v["capacity_kg"]["seeds"]]
+                        + [v["per_command"][c]["capacity_kg"]["mean"] for c in payload["protocol"]["commands"]])
+        doc.table(["variant", "capacity [kg]", "± 95 %", "seeds",
+                   *[f"{c} [kg]" for c in payload["protocol"]["commands"]]], rows)
+        proto = payload["protocol"]
+        doc.p(f"Capacity: the largest added mass up to which at most {100 * proto['max_fall_rate']:g} % of "
+              f"{proto['num_envs']} robots fall, for each of {', '.join(proto['required'])}; design mass "
+              f"{payload['design_mass']:g} kg.")
+        doc.figure(paths.eval / "payload.png", "Fall rate against added mass per command (PEA solid, baseline dashed)")
+    else:
+        doc.missing("payload capacity", "make payload")
+    statics = _load(paths.eval / "statics.json")
+    if statics:
+        doc.figure(paths.eval / "statics.png", "Least peak motor torque that holds a stance, per added mass")
+    else:
+        doc.missing("quasi-static ceiling", "make statics")
+
     # ------------------------------------------------------------------ COT
     doc.h(2, "5. Cost of transport (Fig. 7–8)")
     cot = _load(paths.eval / "cot.json")

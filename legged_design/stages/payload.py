@@ -1,0 +1,109 @@
+"""Stage ``payload``: payload capacity of every retrained policy, PEA against baseline.
+
+For each variant and seed of ``retrain``, :func:`legged_design.analysis.payload.payload_sweep` runs every
+(command, mass) pair of ``payload`` (``num_envs`` robots each) in one batch. Seeds give mean ± Student-t 95 % CI
+of the capacities; a seed whose policy fails already at 0 kg counts as ``None`` and is left out of the mean
+(``per_seed`` shows it). Writes ``<run_dir>/eval/payload.json`` and ``payload.png``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from legged_design.analysis.energy import mean_ci95
+from legged_design.analysis.evaluation import eval_config
+from legged_design.analysis.payload import COMMANDS, mass_grid, payload_sweep
+from legged_design.envs.legged_env import LeggedEnv
+from legged_design.errors import ConfigError
+from legged_design.paths import RunPaths
+from legged_design.rl import load_policy, resolve_checkpoint
+from legged_design.stages.common import set_torch_threads, stage_main, write_json
+
+
+def _summary(values: list[float | None]) -> dict[str, Any]:
+    mean, ci, n = mean_ci95(np.array([np.nan if v is None else v for v in values], dtype=float))
+    return {"mean": mean, "ci95": ci, "seeds": n, "per_seed": values}
+
+
+def policy_payload(train_dir: Path, pc: Any, torch_threads: int = 0) -> dict[str, Any]:
+    """The payload sweep of the policy trained in ``train_dir`` (its own saved configuration)."""
+    cfg = OmegaConf.load(train_dir / "config.yaml")
+    checkpoint = resolve_checkpoint("", train_dir, "retrain")
+    set_torch_threads(torch_threads)
+    unknown = sorted(set(pc.commands) - set(COMMANDS))
+    if unknown or not set(pc.required) <= set(pc.commands):
+        raise ConfigError(f"payload.commands {list(pc.commands)} / payload.required {list(pc.required)}: "
+                          f"commands must be among {', '.join(COMMANDS)} and required ones among the commands")
+    commands = {name: COMMANDS[name] for name in pc.commands}
+    masses = mass_grid(float(pc.max_mass), float(pc.mass_step))
+    n = int(pc.num_envs)
+    env = LeggedEnv(eval_config(cfg, n * len(commands) * len(masses), pc.duration_s + pc.settle_s))
+    _, policy = load_policy(env, cfg.train, checkpoint)
+    result = payload_sweep(env, policy, commands, masses, n, pc.duration_s, pc.settle_s, pc.max_fall_rate,
+                           list(pc.required))
+    result["checkpoint"] = str(checkpoint)
+    return result
+
+
+def evaluate_payload(cfg: DictConfig) -> dict[str, Any]:
+    paths = RunPaths.of(cfg)
+    pc = cfg.payload
+    runs: dict[str, dict[str, Any]] = {}
+    for variant in cfg.retrain.variants:
+        for seed in cfg.retrain.seeds:
+            d = paths.retrain(variant, int(seed))
+            print(f"[payload] {d}")
+            runs[f"{variant}_s{seed}"] = policy_payload(d, pc, int(cfg.train.torch_threads))
+    variants: dict[str, Any] = {}
+    for variant in cfg.retrain.variants:
+        seeds = [runs[f"{variant}_s{s}"] for s in cfg.retrain.seeds]
+        variants[variant] = {
+            "capacity_kg": _summary([r["capacity_kg"] for r in seeds]),
+            "per_command": {c: {"capacity_kg": _summary([r["commands"][c]["capacity_kg"] for r in seeds]),
+                                "fall_rate_at_0kg": _summary([r["commands"][c]["fall_rate_at_0kg"] for r in seeds])}
+                            for c in pc.commands},
+        }
+    protocol = OmegaConf.to_container(pc, resolve=True)
+    result = {"protocol": protocol, "design_mass": float(cfg.retrain.design_mass), "variants": variants,
+              "runs": runs}
+    result["figure"] = str(plot_payload(runs, list(pc.commands), float(pc.max_fall_rate), paths.eval / "payload.png"))
+    write_json(paths.eval / "payload.json", result)
+    for variant, v in variants.items():
+        c = v["capacity_kg"]
+        print(f"[payload] {variant}: capacity {c['mean']:.2f} ± {c['ci95']:.2f} kg (per seed {c['per_seed']})")
+    return result
+
+
+def plot_payload(runs: dict[str, dict[str, Any]], commands: list[str], max_fall: float, path: Path) -> Path:
+    """Fall rate against added mass per command; PEA solid, baseline dashed, one line per seed."""
+    from legged_design.analysis.plots import plt, save_figure  # sets the headless backend first
+
+    fig, axes = plt.subplots(1, len(commands), figsize=(4.2 * len(commands), 3.6), squeeze=False, sharey=True)
+    for ax, command in zip(axes[0], commands, strict=True):
+        for name, r in sorted(runs.items()):
+            curve = r["commands"][command]["curve"]
+            pea = name.startswith("pea")
+            ax.plot([c["added_mass"] for c in curve], [c["fall_rate"] for c in curve], marker=".",
+                    linestyle="-" if pea else "--", color="tab:green" if pea else "tab:gray", alpha=0.8, label=name)
+        ax.axhline(max_fall, color="k", linestyle=":", linewidth=0.8)
+        ax.set_title(command)
+        ax.set_xlabel("added base mass [kg]")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("fall rate")
+    axes[0][-1].legend(fontsize=7)
+    fig.suptitle(f"Payload: fall rate per command (pass: ≤ {100 * max_fall:g} % falls)")
+    return save_figure(fig, path)
+
+
+@stage_main
+def main(cfg: DictConfig) -> None:
+    """Payload capacity, PEA vs baseline: ``python -m legged_design.stages.payload``."""
+    evaluate_payload(cfg)
+
+
+if __name__ == "__main__":
+    main()

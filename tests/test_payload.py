@@ -1,0 +1,46 @@
+"""Payload capacity: the definition on hand-built fall rates, and the stage on a tiny configuration."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from legged_design.analysis.payload import capacity, mass_grid, overall_capacity
+from legged_design.stages.payload import evaluate_payload
+from legged_design.stages.retrain import run_retraining
+
+THETA = {"hip_roll": {"stiffness": 0.3, "rest_angle": 0.1}, "hip_pitch": {"stiffness": 1.2, "rest_angle": 0.7},
+         "knee": {"stiffness": 1.8, "rest_angle": -1.4}}
+
+
+def test_capacity_is_the_mass_up_to_which_every_lighter_mass_passes():
+    masses = mass_grid(1.0, 0.25)
+    assert masses == [0.0, 0.25, 0.5, 0.75, 1.0]
+    assert capacity(masses, [0.0, 0.02, 0.05, 0.3, 0.0], 0.05) == 0.5  # a pass above a failure does not count
+    assert capacity(masses, [0.0] * 5, 0.05) == 1.0
+    assert capacity(masses, [0.1, 0.0, 0.0, 0.0, 0.0], 0.05) is None  # fails unloaded: carries nothing
+    assert capacity(masses, [0.0, float("nan"), 0.0, 0.0, 0.0], 0.05) == 0.0  # no measurement is no pass
+    per_command = {"stand": 1.0, "walk_0.3": 0.5, "walk_0.6": 0.0, "turn_0.5": 0.75}
+    assert overall_capacity(per_command, ["stand", "walk_0.3", "turn_0.5"]) == 0.5  # walk_0.6 not required
+    assert overall_capacity({**per_command, "turn_0.5": None}, ["stand", "turn_0.5"]) is None
+
+
+def test_payload_stage_reports_each_variant_with_seeds_and_commands(make_cfg, tmp_path):
+    theta = tmp_path / "theta.json"
+    theta.write_text(json.dumps(THETA))
+    cfg = make_cfg(f"retrain.theta_file={theta}", "retrain.design_mass=0.5")
+    run_retraining(cfg)
+    result = evaluate_payload(cfg)
+    saved = json.loads((tmp_path / "run" / "eval" / "payload.json").read_text())
+    assert set(saved["variants"]) == {"pea", "baseline"} and saved["design_mass"] == 0.5
+    for variant, v in result["variants"].items():
+        run = result["runs"][f"{variant}_s0"]
+        assert v["capacity_kg"]["per_seed"] == [run["capacity_kg"]]
+        for command in ("stand", "walk_0.3", "walk_0.6", "turn_0.5"):
+            curve = run["commands"][command]["curve"]
+            assert [c["added_mass"] for c in curve] == pytest.approx([0.0, 0.25, 0.5])
+            expected = capacity([c["added_mass"] for c in curve], [c["fall_rate"] for c in curve], 0.05)
+            assert run["commands"][command]["capacity_kg"] == expected
+            assert v["per_command"][command]["fall_rate_at_0kg"]["per_seed"] == [curve[0]["fall_rate"]]
+    assert (tmp_path / "run" / "eval" / "payload.png").stat().st_size > 1000
