@@ -39,7 +39,8 @@ def test_resume_with_the_same_inputs_continues(started):
 def test_resume_on_a_rerecorded_rollout_is_refused(started):
     path, out = started
     save_rollout(path, synthetic_rollout(4, 1.0, 100.0, added_mass=3.0, seed=1))  # a new recording, same name
-    with pytest.raises(BOError, match=r"another objective \(rollout_sha256: '[0-9a-f]+' -> '[0-9a-f]+'\)"):
+    changed = r"another objective \(rollout file changed, SHA-256 [0-9a-f]{12}… -> [0-9a-f]{12}…\)"
+    with pytest.raises(BOError, match=changed):
         optimize_rollout(path, _design(5), out, cost_maps=False)
     assert len(read_history(out / "history.jsonl")) == 4  # nothing appended
 

@@ -196,7 +196,13 @@ def pin_config(out_dir: Path, cfg: Any, bounds: DesignBounds, param_names: Seque
             was, now = _flat(old["objective"]), _flat(fingerprint)
             changed = [k for k in sorted(set(was) | set(now)) if not _same(was.get(k), now.get(k))]
             if changed:
-                shown = ", ".join(f"{k}: {was.get(k)!r} -> {now.get(k)!r}" for k in changed[:3])
+                def show(k: str) -> str:
+                    if k.endswith("sha256"):  # a changed input file: name it, with short hashes
+                        old, new = str(was.get(k))[:12], str(now.get(k))[:12]
+                        return f"{k[:-7] or 'input'} file changed, SHA-256 {old}… -> {new}…"
+                    return f"{k}: {was.get(k)!r} -> {now.get(k)!r}"
+
+                shown = ", ".join(show(k) for k in changed[:3])
                 more = f" and {len(changed) - 3} more" if len(changed) > 3 else ""
                 raise BOError(f"{out_dir}: history was made with another objective ({shown}{more}); its "
                               f"evaluations would mix two objectives in one surrogate: restore the setting, or "
