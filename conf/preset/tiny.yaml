@@ -14,6 +14,7 @@ play:
   video_seconds: 0.3
 rollout:
   num_envs: 4
+  force: true   # two-iteration policies fall
   duration_s: 0.5
   settle_s: 0.1
 design:

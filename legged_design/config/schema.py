@@ -266,6 +266,11 @@ class RolloutConfig:
     fine_tune_iterations: int = 0
     """0: record the trained policy at every mass. N > 0: one policy per added mass, fine-tuned N iterations at
     that fixed mass, each from the next lighter mass's policy (``rollouts/policy_mass_<m>/``)."""
+    max_fall_rate: float = 0.05
+    """A roll-out whose robots fall more often than this is refused: springs designed on the torques of a falling
+    robot fit the falls, not the gait."""
+    force: bool = False
+    """Record and keep a roll-out above ``max_fall_rate`` anyway (the sidecar and summary mark it ``forced``)."""
 
 
 def recording_torque_limit(cfg: Any) -> float:

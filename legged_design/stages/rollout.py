@@ -25,6 +25,7 @@ from legged_design.analysis.evaluation import PolicyRun, eval_config, run_policy
 from legged_design.config.schema import recording_torque_limit
 from legged_design.design.rollout_file import RolloutFormatError, load_rollout, read_sidecar, save_rollout
 from legged_design.envs.legged_env import LeggedEnv
+from legged_design.errors import InputError
 from legged_design.paths import RunPaths
 from legged_design.rl import load_policy, resolve_checkpoint
 from legged_design.stages.common import seed_everything, set_torch_threads, stage_main, write_json
@@ -126,16 +127,17 @@ def record_rollouts(cfg: DictConfig) -> dict[str, Any]:
         arrays = rollout_arrays(run, env.robot.joint_names, bool(rc.record_every_substep), limit,
                                 motor_limit)
         tracking = tracking_summary(run, limit)
+        forced = check_fall_rate(float(np.mean(run.fell)), float(mass), checkpoint, rc)
         meta = {
             "checkpoint": str(checkpoint), "checkpoint_sha256": digest, "seed": int(cfg.seed),
-            "command": list(rc.command), "added_mass": float(mass), "tracking": tracking,
+            "command": list(rc.command), "added_mass": float(mass), "tracking": tracking, "forced": forced,
             "config": OmegaConf.to_container(cfg, resolve=True),
         }
         save_rollout(path, arrays, meta)
         summary["masses"][str(mass)] = _mass_summary(arrays["tau"], arrays["valid"], arrays["fell"], motor_limit,
                                                      tracking)
         m = summary["masses"][str(mass)]
-        m["checkpoint"] = str(checkpoint)
+        m["checkpoint"], m["forced"] = str(checkpoint), forced
         print(f"[rollout] +{mass:g} kg: vx {tracking['vx_mean']:.3f} m/s, falls {100 * m['fall_rate']:.0f} %, "
               f"|tau| at the {motor_limit} N·m limit in {100 * m['fraction_at_motor_limit']:.2f} % of samples "
               f"-> {path}")
@@ -143,6 +145,23 @@ def record_rollouts(cfg: DictConfig) -> dict[str, Any]:
     summary["figure"] = str(figure)
     write_json(paths.rollouts / "summary.json", summary)
     return summary
+
+
+class FallingPolicyError(InputError, ValueError):
+    """A policy falls too often at a mass for its roll-out to design springs on."""
+
+
+def check_fall_rate(fall_rate: float, mass: float, checkpoint: Path, rc: Any) -> bool:
+    """Refuse a roll-out above ``rollout.max_fall_rate`` unless ``rollout.force``; True when forced through."""
+    if fall_rate <= float(rc.max_fall_rate):
+        return False
+    what = (f"the policy {checkpoint} fell in {100 * fall_rate:.0f} % of the roll-out runs at +{mass:g} kg "
+            f"(rollout.max_fall_rate = {100 * float(rc.max_fall_rate):g} %)")
+    if not rc.force:
+        raise FallingPolicyError(f"{what}; train a policy that carries this mass (more rollout.fine_tune_iterations "
+                                 "or a payload curriculum), or set rollout.force=true to record it anyway")
+    print(f"[rollout] warning: {what}; recorded because rollout.force=true")
+    return True
 
 
 def _mass_summary(tau: np.ndarray, valid: np.ndarray, fell: np.ndarray, motor_limit: float,

@@ -1,0 +1,27 @@
+"""A roll-out from a policy that falls too often at its mass is refused, unless forced (and then marked)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from legged_design.paths import RunPaths
+from legged_design.stages.rollout import FallingPolicyError, record_rollouts
+from legged_design.stages.train import run_training
+
+
+def test_a_falling_policy_is_refused_with_its_fall_rate_and_recorded_only_when_forced(make_cfg):
+    # ten kilograms on a 1.3 kg robot with a barely trained policy: every robot collapses
+    cfg = make_cfg("train.max_iterations=1", "rollout.masses=[10.0]", "rollout.force=false",
+                   "rollout.duration_s=1.0")
+    run_training(cfg)
+    refused = r"fell in 100 % of the roll-out runs at \+10 kg .* rollout.force=true"
+    with pytest.raises(FallingPolicyError, match=refused):
+        record_rollouts(cfg)
+    path = RunPaths.of(cfg).rollout(10.0)
+    assert not path.exists()
+    cfg.rollout.force = True
+    summary = record_rollouts(cfg)
+    assert path.is_file() and summary["masses"]["10.0"]["forced"] is True
+    assert json.loads(path.with_suffix(".json").read_text())["forced"] is True
