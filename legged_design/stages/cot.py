@@ -120,24 +120,30 @@ def evaluate_cot(cfg: DictConfig) -> dict[str, Any]:
 
 
 def plot_cot(summary: dict[str, Any], path: Path) -> Path:
+    """COT metrics against added mass: PEA in greens (solid), baseline in greys (dashed), darker = faster."""
     from legged_design.analysis.plots import plt, save_figure  # sets the headless backend first
 
     metrics = [m for m in METRICS if any(m in s for s in summary.values())]
     fig, axes = plt.subplots(1, len(metrics), figsize=(5.2 * len(metrics), 4), squeeze=False)
-    styles = {"pea": "-", "baseline": "--"}
+    styles = {"pea": ("-", plt.cm.Greens), "baseline": ("--", plt.cm.Greys)}
+    titles = {"cot": "COT of the net motor work (signed: < 0 means the motors braked more than they drove)",
+              "positive_cot": "positive COT (driving work only)", "electrical_cot": "electrical COT (+ Joule loss)"}
     for ax, metric in zip(axes[0], metrics, strict=True):
         for variant, data in summary.items():
+            line, cmap = styles.get(variant, ("-", plt.cm.Blues))
             for k, (v, cells) in enumerate(data[metric].items()):
                 m = [c["mass"] for c in cells]
                 y = np.array([c["mean"] for c in cells], dtype=float)
                 e = np.array([c["ci95"] for c in cells], dtype=float)
-                color = plt.cm.viridis(0.15 + 0.7 * k / max(1, len(data[metric]) - 1))
-                ax.errorbar(m, y, yerr=np.nan_to_num(e), linestyle=styles.get(variant, "-"), marker="o",
-                            color=color, capsize=2, label=f"{variant} {float(v):.2f} m/s")
+                color = cmap(0.45 + 0.5 * k / max(1, len(data[metric]) - 1))
+                ax.errorbar(m, y, yerr=np.nan_to_num(e), linestyle=line, marker="o", color=color, capsize=2,
+                            label=f"{variant} {float(v):.2f} m/s")
         ax.set_xlabel("added base mass [kg]")
         ax.set_ylabel(metric.replace("_", " ").replace("cot", "COT"))
+        ax.set_title(titles.get(metric, metric), fontsize=8)
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7, ncol=2)
+    fig.suptitle("Cost of transport, mean ± 95 % CI over seeds")
     return save_figure(fig, path)
 
 

@@ -47,7 +47,7 @@ def variant_config(cfg: DictConfig, variant: str, seed: int) -> DictConfig:
         if variant == "pea":
             path = retrain_theta_file(cfg)
             spring_from_theta_file(path, load_robot(cfg.robot.name))  # fail early, naming the file
-            c.control.spring.theta_file = str(path)
+            c.control.spring.theta_file = str(path.resolve())  # the saved config works from any directory
         c.env.commands.curriculum = True
         c.env.commands.max_lin_vel_x = float(r.max_lin_vel_x)
         c.env.domain_rand.added_mass_range = [0.0, float(r.design_mass)]
