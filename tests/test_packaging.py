@@ -3,6 +3,7 @@ composes a stage's configuration from any directory."""
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -16,9 +17,15 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory) -> Path:
     pytest.importorskip("setuptools")
+    # build from a copy of the sources, so that no stale build/ folder of the checkout leaks into the wheel
+    src = tmp_path_factory.mktemp("src")
+    for name in ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md"):
+        shutil.copy2(REPO / name, src / name)
+    for name in ("legged_design", "conf", "resources"):
+        shutil.copytree(REPO / name, src / name, ignore=shutil.ignore_patterns("__pycache__", "_bundled", "local"))
     wheels = tmp_path_factory.mktemp("wheels")
     subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w",
-                    str(wheels), str(REPO)], check=True, capture_output=True, text=True, timeout=600, cwd=REPO)
+                    str(wheels), str(src)], check=True, capture_output=True, text=True, timeout=600, cwd=src)
     (wheel,) = wheels.glob("legged_design-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
     assert "legged_design/_bundled/conf/config.yaml" in names
