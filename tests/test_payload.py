@@ -26,6 +26,7 @@ def test_capacity_is_the_mass_up_to_which_every_lighter_mass_passes():
     assert overall_capacity({**per_command, "turn_0.5": None}, ["stand", "turn_0.5"]) is None
 
 
+@pytest.mark.slow  # retrains two policies
 def test_payload_stage_reports_each_variant_with_seeds_and_commands(make_cfg, tmp_path):
     theta = tmp_path / "theta.json"
     theta.write_text(json.dumps(THETA))

@@ -50,6 +50,7 @@ def test_every_surrogate_proposes_a_feasible_new_design(data, model):
     _proposes_a_feasible_new_design(data, model)
 
 
+@pytest.mark.slow  # JAX compiles NUTS first
 def test_fully_bayesian_composite_proposes_from_one_shared_ensemble_that_fits_the_data(data):
     fit, _ = data
     cfg, model = _proposes_a_feasible_new_design(data, "composite_fb")

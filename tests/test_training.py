@@ -38,6 +38,7 @@ def test_two_iterations_write_a_checkpoint_and_resume(make_cfg):
     assert run_training(cfg)["iterations"] == 3
 
 
+@pytest.mark.slow  # video and ONNX / TorchScript export
 def test_play_evaluates_and_exports_matching_onnx(make_cfg):
     cfg = make_cfg("train.max_iterations=1", "play.video=true")
     run_training(cfg)
