@@ -10,6 +10,7 @@ ARGS ?=
 METHODS ?= composite composite_fb saas gp random grid
 SEEDS ?= 5
 BUDGET ?= 40
+TEST_WORKERS ?= 2
 PY := $(VENV)/bin/python
 RUN := $(PY) -m legged_design.stages
 OVR := name=$(NAME) preset=$(PRESET) $(ARGS)
@@ -28,14 +29,14 @@ $(PY):
 
 install: $(PY)  ## create .venv: torch (CPU wheel) first, then the project with dev extras
 
-test: $(PY)  ## run the test suite (tiny configs, real MuJoCo / rsl_rl / BoTorch)
-	$(PY) -m pytest -q -m "not slow"
+test: $(PY)  ## run the tests that are not slow (tiny configs, real MuJoCo / rsl_rl / BoTorch), on TEST_WORKERS processes
+	$(PY) -m pytest -q -m "not slow" -n $(TEST_WORKERS)
 
 test-all: $(PY)  ## the test suite including the slow end-to-end test
 	$(PY) -m pytest -q
 
 test-slow: $(PY)  ## only the slow tests (end-to-end pipeline, long BO runs)
-	$(PY) -m pytest -q -m slow
+	$(PY) -m pytest -q -m slow -n $(TEST_WORKERS)
 
 lint: $(PY)  ## ruff
 	$(VENV)/bin/ruff check legged_design tests benchmarks
