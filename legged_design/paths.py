@@ -117,6 +117,11 @@ class RunPaths:
     def retrain(self, variant: str, seed: int) -> Path:
         return self.root / self.retrain_name(variant, seed)
 
+    def retrain_runs(self, retrain_cfg: Any) -> list[tuple[str, Path]]:
+        """``(<variant>_s<seed>, directory)`` of every retraining run of ``retrain.variants`` x ``retrain.seeds``,
+        the runs the evaluation stages compare."""
+        return [(f"{v}_s{int(s)}", self.retrain(v, int(s))) for v in retrain_cfg.variants for s in retrain_cfg.seeds]
+
     # -------------------------------------------------------------------------------------------- evaluation
     @property
     def eval(self) -> Path:

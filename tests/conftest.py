@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 
 import pytest
@@ -35,3 +36,17 @@ def make_cfg(tmp_path) -> Callable[..., DictConfig]:
         return compose_config([f"run_dir={tmp_path / 'run'}", *overrides])
 
     return make
+
+
+def stage_error_line(main: Callable[[], object], monkeypatch, capsys, *argv: str) -> str:
+    """Run a stage's entry point in this process with ``argv``; assert it exits 2 with one ``error:`` line, no
+    traceback, and return that line."""
+    monkeypatch.delenv("HYDRA_FULL_ERROR", raising=False)
+    monkeypatch.setattr(sys, "argv", ["stage", "hydra.output_subdir=null", *argv])
+    with pytest.raises(SystemExit) as exit_info:
+        main()
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in err, err
+    return lines[0]

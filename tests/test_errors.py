@@ -11,6 +11,7 @@ import zipfile
 
 import numpy as np
 import pytest
+from conftest import stage_error_line
 
 from legged_design.config.design import DesignConfig
 from legged_design.design.bo import BOError, read_history, run_bo
@@ -49,15 +50,7 @@ def in_process_error(monkeypatch, capsys, *overrides: str) -> str:
     """Run the optimize stage's entry point in this process; its one-line error (exit status 2)."""
     from legged_design.stages.optimize import main
 
-    monkeypatch.delenv("HYDRA_FULL_ERROR", raising=False)
-    monkeypatch.setattr(sys, "argv", ["optimize", "preset=tiny", "hydra.output_subdir=null", *overrides])
-    with pytest.raises(SystemExit) as exit_info:
-        main()
-    err = capsys.readouterr().err
-    assert exit_info.value.code == 2, err
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in err, err
-    return lines[0]
+    return stage_error_line(main, monkeypatch, capsys, "preset=tiny", *overrides)
 
 
 @pytest.mark.parametrize("override, expected", [

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 
 import mujoco
 import numpy as np
 import pytest
+from conftest import stage_error_line
 from scipy.optimize import root
 
 from legged_design.analysis.statics import (
@@ -248,17 +248,9 @@ def test_the_design_file_defaults_to_the_runs_3kg_design(tmp_path):
     ("statics.design_file=/no/such/theta.json", r"/no/such/theta\.json.*statics\.design_file.*not found"),
 ])
 def test_the_stage_refuses_bad_input_in_one_line(monkeypatch, capsys, tmp_path, override, expected):
-    from legged_design.stages.statics import main
-
-    monkeypatch.delenv("HYDRA_FULL_ERROR", raising=False)
-    monkeypatch.setattr(sys, "argv", ["statics", "preset=tiny", "hydra.output_subdir=null",
-                                      f"run_dir={tmp_path / 'run'}", override])
-    with pytest.raises(SystemExit) as exit_info:
-        main()
-    err = capsys.readouterr().err
-    assert exit_info.value.code == 2, err
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in err, err
     import re
 
-    assert re.search(expected, lines[0]), lines[0]
+    from legged_design.stages.statics import main
+
+    line = stage_error_line(main, monkeypatch, capsys, "preset=tiny", f"run_dir={tmp_path / 'run'}", override)
+    assert re.search(expected, line), line

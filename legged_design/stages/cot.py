@@ -79,11 +79,9 @@ def evaluate_cot(cfg: DictConfig) -> dict[str, Any]:
     paths = RunPaths.of(cfg)
     cc = cfg.cot
     runs = {}
-    for variant in cfg.retrain.variants:
-        for seed in cfg.retrain.seeds:
-            d = paths.retrain(variant, int(seed))
-            print(f"[cot] {d}")
-            runs[f"{variant}_s{seed}"] = cot_sweep(d, cc, int(cfg.train.torch_threads))
+    for name, d in paths.retrain_runs(cfg.retrain):
+        print(f"[cot] {d}")
+        runs[name] = cot_sweep(d, cc, int(cfg.train.torch_threads))
     # aggregate over seeds: mean of per-seed means, CI over seeds (falls back to robots with one seed)
     summary: dict[str, Any] = {}
     for variant in cfg.retrain.variants:

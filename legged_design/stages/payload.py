@@ -53,11 +53,9 @@ def evaluate_payload(cfg: DictConfig) -> dict[str, Any]:
     paths = RunPaths.of(cfg)
     pc = cfg.payload
     runs: dict[str, dict[str, Any]] = {}
-    for variant in cfg.retrain.variants:
-        for seed in cfg.retrain.seeds:
-            d = paths.retrain(variant, int(seed))
-            print(f"[payload] {d}")
-            runs[f"{variant}_s{seed}"] = policy_payload(d, pc, int(cfg.train.torch_threads))
+    for name, d in paths.retrain_runs(cfg.retrain):
+        print(f"[payload] {d}")
+        runs[name] = policy_payload(d, pc, int(cfg.train.torch_threads))
     variants: dict[str, Any] = {}
     for variant in cfg.retrain.variants:
         seeds = [runs[f"{variant}_s{s}"] for s in cfg.retrain.seeds]

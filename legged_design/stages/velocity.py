@@ -72,11 +72,9 @@ def evaluate_velocity(cfg: DictConfig) -> dict[str, Any]:
     paths = RunPaths.of(cfg)
     vc = cfg.velocity
     runs: dict[str, dict[str, Any]] = {}
-    for variant in cfg.retrain.variants:
-        for seed in cfg.retrain.seeds:
-            d = paths.retrain(variant, int(seed))
-            print(f"[velocity] {d}")
-            runs[f"{variant}_s{seed}"] = velocity_sweep(d, vc, int(cfg.train.torch_threads))
+    for name, d in paths.retrain_runs(cfg.retrain):
+        print(f"[velocity] {d}")
+        runs[name] = velocity_sweep(d, vc, int(cfg.train.torch_threads))
     table = []
     for mass in vc.masses:
         key = str(float(mass))
