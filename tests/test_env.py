@@ -153,7 +153,8 @@ def test_mirrored_actions_from_a_mirrored_state_give_the_mirrored_trajectory(mak
     mirrored trajectory, and robot 1's observation is the mirror of robot 0's (the Bolt model is symmetric up to
     its CAD inertias, so agreement is to a tolerance)."""
     env = LeggedEnv(make_cfg("env.num_envs=2", "control=P", "env.domain_rand.randomize_friction=false",
-                             "env.domain_rand.push_robots=false", "env.observations.add_noise=false"))
+                             "env.domain_rand.push_robots=false", "env.observations.add_noise=false",
+                             "env.domain_rand.added_mass_range=[0,0]"))  # the same (own) mass for both
     gen = torch.Generator().manual_seed(3)
     for _ in range(5):  # a generic state for robot 0: spawn yaw, joint noise and velocities, then a few steps
         env.step(0.3 * torch.randn(2, 6, generator=gen))
@@ -236,6 +237,7 @@ def test_curricula_advance_on_the_running_interval_when_tracking_is_good(make_cf
         "env.commands.small_command_threshold=0", "env.init.base_lin_vel=0", "env.init.base_ang_vel=0",
         "env.init.joint_pos_noise=0", "env.domain_rand.push_robots=false",
         "env.domain_rand.added_mass_range=[0,3]", "env.domain_rand.added_mass_curriculum=true",
+        "env.domain_rand.added_mass_curriculum_mode=global", "env.commands.turning_fraction=0",
         "env.domain_rand.added_mass_start=0", "env.domain_rand.added_mass_step=0.25",
     ))
     hi0 = env.commands_gen.lin_vel_x[1]
@@ -256,7 +258,8 @@ def test_curricula_advance_on_the_running_interval_when_tracking_is_good(make_cf
 @pytest.mark.parametrize("fraction", [0.0, 0.5])
 def test_a_widened_forward_range_keeps_a_fraction_of_commands_in_the_initial_range(make_cfg, fraction):
     env = LeggedEnv(make_cfg("env.num_envs=4000", "env.commands.ranges.lin_vel_x=[0,1]",
-                             f"env.commands.curriculum_base_fraction={fraction}", "env.commands.standing_fraction=0"))
+                             f"env.commands.curriculum_base_fraction={fraction}", "env.commands.standing_fraction=0",
+                             "env.commands.turning_fraction=0"))
     gen = env.commands_gen
     gen.lin_vel_x = [0.0, 4.0]  # as if the curriculum had widened it
     gen.resample(torch.arange(env.num_envs))
@@ -264,3 +267,22 @@ def test_a_widened_forward_range_keeps_a_fraction_of_commands_in_the_initial_ran
     assert in_initial == pytest.approx(0.25 + 0.75 * fraction, abs=0.03)  # uniform on [0, 4] puts 1/4 below 1
     with pytest.raises(ValueError, match="curriculum_base_fraction=1.5 must lie in"):
         LeggedEnv(make_cfg("env.num_envs=2", "env.commands.curriculum_base_fraction=1.5"))
+
+
+def test_commands_stand_turn_in_place_or_walk_in_the_configured_shares(make_cfg):
+    env = LeggedEnv(make_cfg("env.num_envs=4000", "env.commands.standing_fraction=0.2",
+                             "env.commands.turning_fraction=0.3", "env.commands.turning_min_yaw_rate=0.4",
+                             "env.commands.ranges.ang_vel_yaw=[-1,1]", "env.commands.small_command_threshold=0"))
+    gen = env.commands_gen
+    gen.resample(torch.arange(env.num_envs))
+    cmd = gen.commands
+    planar_zero = torch.all(cmd[:, :2] == 0, dim=1)
+    stand = planar_zero & (cmd[:, 2] == 0)
+    turn = planar_zero & (cmd[:, 2] != 0)
+    assert float(stand.float().mean()) == pytest.approx(0.2, abs=0.03)
+    assert float(turn.float().mean()) == pytest.approx(0.3, abs=0.03)
+    rates = cmd[turn, 2]
+    assert torch.all(rates.abs() >= 0.4) and torch.all(rates.abs() <= 1.0)
+    assert 0.4 < float((rates > 0).float().mean()) < 0.6  # both directions
+    with pytest.raises(ValueError, match="standing_fraction \\+ turning_fraction = 1.2"):
+        LeggedEnv(make_cfg("env.num_envs=2", "env.commands.standing_fraction=0.5", "env.commands.turning_fraction=0.7"))

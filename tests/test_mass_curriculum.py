@@ -34,6 +34,15 @@ def test_masses_are_drawn_from_each_robots_band():
     assert torch.all(draws >= lo) and torch.all(draws <= hi) and draws[:, 2].std() > 0.1
 
 
+def test_robots_start_spread_over_the_levels_up_to_the_initial_mass():
+    gen = torch.Generator().manual_seed(1)
+    levels = MassLevels(3000, 0.0, 3.5, 0.5, promote_ratio=0.57, generator=gen, init_max_mass=1.0)
+    counts = torch.bincount(levels.levels, minlength=levels.max_level + 1)
+    assert counts[3:].sum() == 0  # nobody above the 1 kg level (level 2)
+    assert torch.all((counts[:3] - 1000).abs() < 120)  # levels 0, 1, 2 about equally often
+    assert torch.all(MassLevels(5, 0.0, 3.5, 0.5, 0.57, init_max_mass=0.0).levels == 0)
+
+
 def test_bad_settings_and_a_resume_with_other_robot_counts_are_refused():
     with pytest.raises(ConfigError, match="added_mass_step"):
         MassLevels(2, 0.0, 3.0, 0.0, 0.5)
@@ -45,6 +54,7 @@ def test_bad_settings_and_a_resume_with_other_robot_counts_are_refused():
 def test_the_env_judges_each_robot_on_its_own_episode(make_cfg):
     cfg = make_cfg("env.num_envs=4", "env.domain_rand.added_mass_curriculum=true",
                    "env.domain_rand.added_mass_curriculum_mode=per_robot", "env.domain_rand.added_mass_range=[0,2]",
+                   "env.domain_rand.added_mass_step=0.25", "env.domain_rand.added_mass_init_max=0",
                    "env.domain_rand.push_robots=false")
     env = LeggedEnv(cfg)
     env.reset_all()

@@ -45,3 +45,15 @@ def test_payload_stage_reports_each_variant_with_seeds_and_commands(make_cfg, tm
             assert run["commands"][command]["capacity_kg"] == expected
             assert v["per_command"][command]["fall_rate_at_0kg"]["per_seed"] == [curve[0]["fall_rate"]]
     assert (tmp_path / "run" / "eval" / "payload.png").stat().st_size > 1000
+
+
+def test_paired_log_ratio_pairs_seeds_and_leaves_out_zeros():
+    from legged_design.analysis.stats import paired_log_ratio
+
+    r = paired_log_ratio([2.0, 4.0, 3.0, None], [1.0, 2.0, 1.5, 1.0])
+    assert r["pairs"] == 3 and r["excluded"] == 1
+    assert r["ratio"] == pytest.approx(2.0) and r["ratio_ci95"] == pytest.approx([2.0, 2.0])  # no spread
+    mixed = paired_log_ratio([2.0, 0.5, 1.0], [1.0, 1.0, 0.0])
+    assert mixed["pairs"] == 2 and mixed["ratio"] == pytest.approx(1.0)  # a doubling and a halving cancel
+    low, high = mixed["ratio_ci95"]
+    assert low < 1.0 < high and low * high == pytest.approx(1.0)  # symmetric on the log scale

@@ -14,7 +14,9 @@ commands:
     lin_vel_y: [-0.3, 0.3]
     ang_vel_yaw: [-1.0, 1.0]
     heading: [-3.14159, 3.14159]
-  standing_fraction: 0.05
+  standing_fraction: 0.1   # stand still ...
+  turning_fraction: 0.1    # ... and turn in place, at every mass
+  turning_min_yaw_rate: 0.3
   small_command_threshold: 0.1
   curriculum: false    # the base policy learns a fixed range; retraining turns it on to push v_x up
   curriculum_threshold: 0.57  # legged_gym's 0.8 at σ = 0.25 allows a mean squared error of 0.056 (m/s)²; the
@@ -36,13 +38,14 @@ terminations:
 domain_rand:
   randomize_friction: true
   friction_range: [0.5, 1.25]
-  # kg on the base, per episode. The base policy trains at the robot's own mass: randomising U(0, 3) kg, even grown
-  # by the curriculum, cost forward tracking and turning at 0 kg. Roll-outs fine-tune one policy per mass instead,
-  # and retraining randomises up to the design mass with the curriculum (stages/retrain.py).
-  added_mass_range: [0.0, 0.0]
-  added_mass_curriculum: false
+  # kg on the base, per episode, from per-robot levels (envs/curriculum.py): a robot moves up 0.5 kg after an
+  # episode it tracked without falling and down after a fall, so every robot trains at the payload it can carry.
+  added_mass_range: [0.0, 3.5]
+  added_mass_curriculum: true
+  added_mass_curriculum_mode: per_robot
   added_mass_start: 0.0
-  added_mass_step: 0.25
+  added_mass_step: 0.5
+  added_mass_init_max: 1.0
   push_robots: true
   push_interval_s: 8.0
   max_push_vel_xy: 0.3

@@ -24,7 +24,7 @@ velocity:
   v_step: 0.2
   v_max: 6.0    # above the curriculum ceiling (4 m/s), so that the sweep does not cap the maximum
 cot:
-  num_envs: 30
+  num_envs: 50
 payload:
   num_envs: 20
   mass_step: 0.5

@@ -57,18 +57,3 @@ def cost_of_transport(work: np.ndarray, mass: np.ndarray, distance: np.ndarray) 
     """W / (m g Δx), NaN where the robot did not move forward."""
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(distance > 1e-3, work / (mass * GRAVITY * distance), np.nan)
-
-
-def mean_ci95(x: np.ndarray) -> tuple[float, float, int]:
-    """Mean and half-width of the Student-t 95 % confidence interval, ignoring NaN (with 3 seeds the t factor is
-    4.30, not the normal 1.96)."""
-    from scipy.stats import t as student_t
-
-    x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    if len(x) == 0:
-        return float("nan"), float("nan"), 0
-    if len(x) == 1:
-        return float(x[0]), float("nan"), 1
-    half = student_t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x))
-    return float(x.mean()), float(half), len(x)

@@ -56,6 +56,11 @@ class CommandsConfig:
     ranges: CommandRangesConfig = field(default_factory=CommandRangesConfig)
     standing_fraction: float = 0.05
     """Fraction of resampled commands that are exactly zero (learn to stand)."""
+    turning_fraction: float = 0.0
+    """Fraction of resampled commands that turn in place: zero planar velocity, a yaw rate of at least
+    ``turning_min_yaw_rate`` in magnitude from ``ranges.ang_vel_yaw`` (learn to turn on the spot)."""
+    turning_min_yaw_rate: float = 0.3
+    """Least yaw-rate magnitude of an in-place turn command [rad/s]."""
     small_command_threshold: float = 0.1
     """Planar commands with a norm below this are set to zero [m/s]."""
     curriculum: bool = True
@@ -85,6 +90,16 @@ class InitConfig:
 
 
 @dataclass
+class DesignRandConfig:
+    """A design-conditioned policy (``envs/design_sampling.py``): each robot draws its spring design at reset."""
+
+    enabled: bool = False
+    """Draw a PEA design per robot and episode from ``design.bounds`` (needs control.type=S)."""
+    zero_fraction: float = 0.2
+    """Share of episodes without a spring (K at the box's lower bound, normally 0)."""
+
+
+@dataclass
 class TerminationsConfig:
     contact: bool = True
     """End an episode when the body, hip modules or thighs touch the floor."""
@@ -107,6 +122,9 @@ class DomainRandConfig:
     ``per_robot``: a level per robot, promoted and demoted on its own episodes (``envs/curriculum.py``)."""
     added_mass_start: float = 0.0
     added_mass_step: float = 0.25
+    added_mass_init_max: float = 0.0
+    """Per-robot levels: each robot starts at a random level whose mass is at most this [kg] (legged_gym's
+    ``max_init_terrain_level``); robots that cannot carry it fall and are demoted within an episode or two."""
     push_robots: bool = True
     push_interval_s: float = 8.0
     max_push_vel_xy: float = 0.3
@@ -131,6 +149,7 @@ class EnvConfig:
     init: InitConfig = field(default_factory=InitConfig)
     terminations: TerminationsConfig = field(default_factory=TerminationsConfig)
     domain_rand: DomainRandConfig = field(default_factory=DomainRandConfig)
+    design_rand: DesignRandConfig = field(default_factory=DesignRandConfig)
 
 
 @dataclass
@@ -315,7 +334,8 @@ class CotConfig:
     duration_s: float = 10.0
     settle_s: float = 2.0
     velocities: list[float] = field(default_factory=lambda: [0.25, 0.5, 0.75, 1.0])
-    masses: list[float] = field(default_factory=lambda: [0.0, 1.0, 2.0, 3.0])
+    masses: list[float] = field(default_factory=lambda: [0.5 * i for i in range(7)])
+    """Added base masses [kg] (default 0, 0.5, ..., 3)."""
 
 
 @dataclass

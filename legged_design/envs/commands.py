@@ -28,6 +28,9 @@ class CommandGenerator:
             lo, hi = getattr(r, name)
             if lo > hi:
                 raise ValueError(f"env.commands.ranges.{name}=[{lo}, {hi}]: lower bound above upper bound")
+        fractions = float(cfg.standing_fraction) + float(cfg.turning_fraction)
+        if not 0.0 <= fractions <= 1.0:
+            raise ValueError(f"env.commands.standing_fraction + turning_fraction = {fractions} must lie in [0, 1]")
         if not 0.0 <= float(cfg.curriculum_base_fraction) <= 1.0:
             raise ValueError(f"env.commands.curriculum_base_fraction={cfg.curriculum_base_fraction} must lie in [0, 1]")
         self.lin_vel_x = [float(r.lin_vel_x[0]), float(r.lin_vel_x[1])]
@@ -35,6 +38,19 @@ class CommandGenerator:
 
     def _uniform(self, n: int, lo: float, hi: float) -> torch.Tensor:
         return lo + (hi - lo) * torch.rand(n, generator=self.gen)
+
+    def _turn_rates(self, n: int, lo: float, hi: float, least: float) -> torch.Tensor:
+        """Yaw rates uniform over the part of [lo, hi] at least ``least`` away from zero (all of it if none is)."""
+        parts = [(a, b) for a, b in ((lo, min(hi, -least)), (max(lo, least), hi)) if b > a]
+        if not parts:
+            return self._uniform(n, lo, hi)
+        widths = torch.tensor([b - a for a, b in parts])
+        u = torch.rand(n, generator=self.gen) * float(widths.sum())
+        first = u < widths[0]
+        out = parts[0][0] + u
+        if len(parts) == 2:
+            out[~first] = parts[1][0] + (u[~first] - widths[0])
+        return out
 
     def set_fixed(self, command: list[float] | torch.Tensor | None) -> None:
         """Fix the commands: one (vx, vy, yaw rate) for all, or one row per environment (N, 3); None samples."""
@@ -72,8 +88,18 @@ class CommandGenerator:
             self.heading[ids] = self._uniform(n, *r.heading)
         small = torch.norm(cmd[:, :2], dim=1) < self.cfg.small_command_threshold
         cmd[small, :2] = 0.0
-        stand = torch.rand(n, generator=self.gen) < self.cfg.standing_fraction
+        # one draw decides the command's kind: stand, turn in place, or the sampled (vx, vy, yaw)
+        kind = torch.rand(n, generator=self.gen)
+        stand = kind < self.cfg.standing_fraction
         cmd[stand] = 0.0
+        turning = float(self.cfg.turning_fraction)
+        if turning > 0:
+            turn = (~stand) & (kind < self.cfg.standing_fraction + turning)
+            m = int(turn.sum())
+            if m:
+                lo, hi = r.ang_vel_yaw
+                rate = self._turn_rates(m, float(lo), float(hi), float(self.cfg.turning_min_yaw_rate))
+                cmd[turn] = torch.stack([torch.zeros(m), torch.zeros(m), rate], dim=1)
         self.commands[ids] = cmd
 
     def step(self, episode_length: torch.Tensor, base_quat: torch.Tensor) -> None:

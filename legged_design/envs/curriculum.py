@@ -28,7 +28,8 @@ class MassLevels:
     """Added-mass levels of ``num_envs`` robots (state on the CPU, float32 masses)."""
 
     def __init__(self, num_envs: int, mass_lo: float, mass_hi: float, step: float, promote_ratio: float,
-                 generator: torch.Generator | None = None, start_level: int = 0) -> None:
+                 generator: torch.Generator | None = None, start_level: int = 0,
+                 init_max_mass: float = 0.0) -> None:
         if step <= 0.0:
             raise ConfigError(f"env.domain_rand.added_mass_step = {step} must be > 0 for per-robot mass levels")
         if not 0.0 <= mass_lo <= mass_hi:
@@ -38,6 +39,10 @@ class MassLevels:
         self.promote_ratio = float(promote_ratio)
         self.gen = generator
         self.levels = torch.full((num_envs,), min(int(start_level), self.max_level), dtype=torch.long)
+        init_top = min(self.max_level, math.floor(max(init_max_mass - self.mass_lo, 0.0) / self.step + 1e-9))
+        if init_top > 0:
+            # spread the population over the levels up to init_max_mass (legged_gym's max_init_terrain_level)
+            self.levels = torch.randint(0, init_top + 1, (num_envs,), generator=self.gen)
 
     def update(self, ids: torch.Tensor, tracking_ratio: torch.Tensor, fell: torch.Tensor) -> None:
         """Promote or demote the robots ``ids`` whose episodes just ended."""

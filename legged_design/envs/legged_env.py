@@ -30,8 +30,10 @@ from tensordict import TensorDict
 
 from legged_design.config.schema import EnvConfig, RewardsConfig
 from legged_design.control import ControlError, ControlLaw, check_spring, make_control_law
+from legged_design.design.params import NUM_PARAMS, DesignBounds, theta_to_joint
 from legged_design.envs.commands import CommandGenerator
 from legged_design.envs.curriculum import MassLevels
+from legged_design.envs.design_sampling import DesignSampler
 from legged_design.envs.observations import ObservationGroup
 from legged_design.envs.quaternion import from_yaw, rotate_inverse
 from legged_design.errors import ConfigError
@@ -136,7 +138,8 @@ class LeggedEnv(VecEnv):
         self.mass_levels: MassLevels | None = None
         if dr.added_mass_curriculum and mode == "per_robot":
             self.mass_levels = MassLevels(self.num_envs, lo, hi, float(dr.added_mass_step),
-                                          float(env_cfg.commands.curriculum_threshold), self.gen)
+                                          float(env_cfg.commands.curriculum_threshold), self.gen,
+                                          init_max_mass=float(dr.added_mass_init_max))
         self.fixed_added_mass: torch.Tensor | None = None
 
         # ---------------------------------------------------------------- buffers
@@ -176,6 +179,16 @@ class LeggedEnv(VecEnv):
 
         if self.law.uses_spring:
             self.set_spring_from_config(c.spring)
+        self.design_sampler: DesignSampler | None = None
+        self.fixed_design: np.ndarray | None = None
+        if env_cfg.design_rand.enabled:
+            if not self.law.uses_spring:
+                raise ConfigError(f"env.design_rand.enabled=true draws spring designs, control.type="
+                                  f"{self.law.control_type} has no spring; use control=S")
+            self.design_sampler = DesignSampler(DesignBounds.from_config(cfg.design.bounds),
+                                                float(env_cfg.design_rand.zero_fraction), self.gen)
+        self.design_theta = np.zeros((n, NUM_PARAMS))
+        """Per robot, the group design θ = (K, q0) it runs with (design-conditioned runs and fixed designs)."""
 
         self._refresh_state()
         self.reset_idx(torch.arange(n))
@@ -394,6 +407,9 @@ class LeggedEnv(VecEnv):
         qvel[:, v + 3 : v + 6] = ((2 * torch.rand(n, 3, generator=self.gen) - 1) * init.base_ang_vel).numpy()
 
         self._randomize_model(ids, dr)
+        if self.fixed_design is not None or self.design_sampler is not None:
+            theta = self.fixed_design[np_ids] if self.fixed_design is not None else self.design_sampler.sample(n)
+            self._set_design(np_ids, theta)
         # place the lowest foot just above the floor: forward kinematics at the nominal height, then shift
         self.sim.reset(np_ids, qpos, qvel, stage=mujoco.mjtStage.mjSTAGE_POS)
         foot_z = self.sim.site_xpos[np_ids][:, self.foot_site_ids, 2].min(axis=1)
@@ -446,8 +462,9 @@ class LeggedEnv(VecEnv):
         log["Episode_Termination/fall"] = float(self.terminated[ids].float().mean())
         log["Episode_Termination/time_out"] = float(self.time_outs[ids].float().mean())
         log["Curriculum/max_lin_vel_x"] = self.commands_gen.lin_vel_x[1]
-        log["Curriculum/max_added_mass"] = self.added_mass_hi
-        if self.mass_levels is not None:
+        if self.mass_levels is None:
+            log["Curriculum/max_added_mass"] = self.added_mass_hi
+        else:
             for k, v in self.mass_levels.statistics().items():
                 log[f"Curriculum/{k}"] = v
         self._metric_logs.append((log, len(ids)))
@@ -548,6 +565,28 @@ class LeggedEnv(VecEnv):
         self.sim.set_joint_springs(self.joint_ids, stiffness, rest_angle, ids)
         self.spring_stiffness[sel] = torch.as_tensor(stiffness, dtype=torch.float32)
         self.spring_rest_angle[sel] = torch.as_tensor(rest_angle, dtype=torch.float32)
+
+    def _set_design(self, ids: np.ndarray, theta: np.ndarray) -> None:
+        k, q0 = theta_to_joint(np.asarray(theta, dtype=np.float64))
+        self.design_theta[ids] = theta
+        self.sim.set_joint_springs(self.joint_ids, k, q0, ids)
+        self.spring_stiffness[ids] = torch.as_tensor(k, dtype=torch.float32)
+        self.spring_rest_angle[ids] = torch.as_tensor(q0, dtype=torch.float32)
+
+    def set_fixed_design(self, theta: np.ndarray | None) -> None:
+        """Run every robot with a given group design from its next reset on: one ``(6,)`` for all, or one row per
+        robot ``(N, 6)`` (candidates side by side); None goes back to drawing (or to the configured spring)."""
+        if theta is None:
+            self.fixed_design = None
+            return
+        if not self.law.uses_spring:
+            raise ControlError(f"control.type={self.law.control_type} has no spring; use control.type=S")
+        t = np.asarray(theta, dtype=np.float64)
+        t = np.broadcast_to(t.reshape(1, -1), (self.num_envs, t.size)) if t.ndim == 1 else t
+        if t.shape != (self.num_envs, NUM_PARAMS):
+            raise ValueError(f"fixed designs must be ({NUM_PARAMS},) or ({self.num_envs}, {NUM_PARAMS}), "
+                             f"got {np.shape(theta)}")
+        self.fixed_design = t.copy()
 
     def set_spring_from_config(self, spring_cfg: Any) -> None:
         from legged_design.envs.springs import spring_from_config

@@ -20,7 +20,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from legged_design.analysis.closed_loop import closed_loop_check, load_train_config
-from legged_design.analysis.energy import mean_ci95
+from legged_design.analysis.stats import mean_ci95
 from legged_design.config.design import ObjectiveConfig
 from legged_design.config.schema import recording_torque_limit
 from legged_design.envs.springs import read_theta_file

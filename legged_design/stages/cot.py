@@ -20,8 +20,9 @@ import mujoco
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from legged_design.analysis.energy import EnergyMeter, cost_of_transport, mean_ci95
+from legged_design.analysis.energy import EnergyMeter, cost_of_transport
 from legged_design.analysis.evaluation import eval_config, run_policy
+from legged_design.analysis.stats import mean_ci95
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.paths import RunPaths
 from legged_design.rl import load_policy, resolve_checkpoint

@@ -3,7 +3,9 @@
 For each variant and seed of ``retrain``, :func:`legged_design.analysis.payload.payload_sweep` runs every
 (command, mass) pair of ``payload`` (``num_envs`` robots each) in one batch. Seeds give mean ± Student-t 95 % CI
 of the capacities; a seed whose policy fails already at 0 kg counts as ``None`` and is left out of the mean
-(``per_seed`` shows it). Writes ``<run_dir>/eval/payload.json`` and ``payload.png``.
+(``per_seed`` shows it). PEA against baseline: a paired Student-t interval on the per-seed log ratio of the
+capacities (``pea_over_baseline``, :func:`legged_design.analysis.stats.paired_log_ratio`).
+Writes ``<run_dir>/eval/payload.json`` and ``payload.png``.
 """
 
 from __future__ import annotations
@@ -14,9 +16,9 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from legged_design.analysis.energy import mean_ci95
 from legged_design.analysis.evaluation import eval_config
 from legged_design.analysis.payload import COMMANDS, mass_grid, payload_sweep
+from legged_design.analysis.stats import mean_ci95, paired_log_ratio
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.errors import ConfigError
 from legged_design.paths import RunPaths
@@ -68,11 +70,19 @@ def evaluate_payload(cfg: DictConfig) -> dict[str, Any]:
     protocol = OmegaConf.to_container(pc, resolve=True)
     result = {"protocol": protocol, "design_mass": float(cfg.retrain.design_mass), "variants": variants,
               "runs": runs}
+    if "pea" in variants and "baseline" in variants:
+        # seed s of PEA against seed s of the baseline (same seed, same budget)
+        result["pea_over_baseline"] = paired_log_ratio(variants["pea"]["capacity_kg"]["per_seed"],
+                                                       variants["baseline"]["capacity_kg"]["per_seed"])
     result["figure"] = str(plot_payload(runs, list(pc.commands), float(pc.max_fall_rate), paths.eval / "payload.png"))
     write_json(paths.eval / "payload.json", result)
     for variant, v in variants.items():
         c = v["capacity_kg"]
         print(f"[payload] {variant}: capacity {c['mean']:.2f} ± {c['ci95']:.2f} kg (per seed {c['per_seed']})")
+    if "pea_over_baseline" in result:
+        r = result["pea_over_baseline"]
+        print(f"[payload] PEA / baseline capacity: ratio {r['ratio']:.3f}, 95 % CI {r['ratio_ci95']} "
+              f"({r['pairs']} paired seeds, {r['excluded']} excluded)")
     return result
 
 

@@ -7,7 +7,8 @@ For each seed of ``retrain.seeds`` and each variant of ``retrain.variants``:
   spring τ_spring = −K (q − q0) acts on the measured joint angle; the motor limit applies to the motor alone;
 - ``baseline``: the same law, no spring.
 
-Both use the same seeds and budget, added base mass randomised up to ``retrain.design_mass`` (with its curriculum),
+Both use the same seeds and budget, added base mass randomised up to ``retrain.design_mass`` or the trained range's
+top, whichever is heavier (with its curriculum; per-robot levels start spread over the whole range when fine-tuning),
 and the command curriculum pushing the forward range up to ``retrain.max_lin_vel_x``. Runs go to
 ``<run_dir>/retrain/<variant>_s<seed>/`` (each resumable like ``train``).
 """
@@ -50,8 +51,14 @@ def variant_config(cfg: DictConfig, variant: str, seed: int) -> DictConfig:
             c.control.spring.theta_file = str(path.resolve())  # the saved config works from any directory
         c.env.commands.curriculum = True
         c.env.commands.max_lin_vel_x = float(r.max_lin_vel_x)
-        c.env.domain_rand.added_mass_range = [0.0, float(r.design_mass)]
-        c.env.domain_rand.added_mass_curriculum = float(r.design_mass) > 0
+        dr = c.env.domain_rand
+        # up to the design mass at least, and as far as the trained policy's own range (payload beyond it)
+        top = max(float(r.design_mass), float(dr.added_mass_range[1]))
+        dr.added_mass_range = [0.0, top]
+        dr.added_mass_curriculum = top > 0
+        if r.fine_tune and dr.added_mass_curriculum_mode == "per_robot":
+            # a policy that already walks sorts its robots over the levels within an episode or two
+            dr.added_mass_init_max = top
         c.train.max_iterations = int(r.max_iterations)
         if r.fine_tune:
             train_dir = RunPaths.of(cfg).train

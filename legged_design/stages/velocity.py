@@ -7,7 +7,8 @@ randomisation. All commands run in one batch (robots × commands environments). 
 is the highest mean measured v_x (over robots that did not fall, body frame) among commands where at most
 ``max_fall_rate`` of the robots fell (0 m/s when no command qualifies). The curriculum's converged forward range
 (the paper's measure) is reported beside it. Seeds give mean ± 95 % CI (Student t); the gain is PEA over baseline
-in %, also paired seed by seed.
+in %, also paired seed by seed, and as a paired Student-t interval on the per-seed log ratio
+(``log_ratio_paired``).
 
 Writes ``<run_dir>/eval/velocity.json`` and ``<run_dir>/eval/velocity.png``.
 """
@@ -21,8 +22,8 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from legged_design.analysis.energy import mean_ci95
 from legged_design.analysis.evaluation import eval_config, run_policy, tracking_summary
+from legged_design.analysis.stats import mean_ci95, paired_log_ratio
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.paths import RunPaths
 from legged_design.rl import load_policy, resolve_checkpoint
@@ -93,6 +94,7 @@ def evaluate_velocity(cfg: DictConfig) -> dict[str, Any]:
                      for pv, bv in zip(row["pea"]["per_seed"], row["baseline"]["per_seed"], strict=True)]
             g_mean, g_ci, _ = mean_ci95(np.array(pairs))
             row["gain_percent_paired"] = {"mean": g_mean, "ci95": g_ci, "per_seed": pairs}
+            row["log_ratio_paired"] = paired_log_ratio(row["pea"]["per_seed"], row["baseline"]["per_seed"])
         table.append(row)
     curriculum = {k: v.get("curriculum_max_lin_vel_x") for k, v in runs.items()}
     result = {"protocol": {k: vc[k] for k in vc}, "table": table, "runs": runs,

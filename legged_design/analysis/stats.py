@@ -1,0 +1,43 @@
+"""Interval estimates over seeds and robots: Student-t means and paired log ratios (PEA against baseline)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+
+def mean_ci95(x: np.ndarray) -> tuple[float, float, int]:
+    """Mean and half-width of the Student-t 95 % confidence interval, ignoring NaN (with 3 seeds the t factor is
+    4.30, not the normal 1.96)."""
+    from scipy.stats import t as student_t
+
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if len(x) == 0:
+        return float("nan"), float("nan"), 0
+    if len(x) == 1:
+        return float(x[0]), float("nan"), 1
+    half = student_t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x))
+    return float(x.mean()), float(half), len(x)
+
+
+def paired_log_ratio(treatment: Sequence[float | None], control: Sequence[float | None]) -> dict[str, Any]:
+    """Paired comparison of two variants seed by seed on the log scale.
+
+    For every seed s with both values finite and positive, d_s = ln(treatment_s / control_s); the mean of d with
+    its Student-t 95 % interval is mapped back to a ratio (``ratio``, ``ratio_ci95`` = [low, high]) and to a gain
+    in percent. Log ratios make a doubling and a halving symmetric and let seeds of different difficulty pair up;
+    seeds where either value is zero or missing cannot enter a ratio and are counted in ``excluded``.
+    """
+    pairs = [(float(t), float(c)) for t, c in zip(treatment, control, strict=True)
+             if t is not None and c is not None and np.isfinite(t) and np.isfinite(c) and t > 0 and c > 0]
+    d = np.log(np.array([t / c for t, c in pairs], dtype=float))
+    mean, half, n = mean_ci95(d)
+    ratio = float(np.exp(mean)) if n else float("nan")
+    low, high = (float(np.exp(mean - half)), float(np.exp(mean + half))) if n > 1 else (float("nan"), float("nan"))
+    return {"method": "paired Student t on ln(treatment / control) over seeds", "pairs": n,
+            "excluded": len(treatment) - n, "ratio": ratio, "ratio_ci95": [low, high],
+            "gain_percent": 100.0 * (ratio - 1.0), "gain_percent_ci95": [100.0 * (low - 1.0), 100.0 * (high - 1.0)],
+            "per_seed_log_ratio": [float(x) for x in d]}
