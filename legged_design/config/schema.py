@@ -113,6 +113,19 @@ class DomainRandConfig:
 
 
 @dataclass
+class SimConfig:
+    backend: str = "mujoco_batch"
+    """Physics backend: ``mujoco_batch`` (MuJoCo's CPU batch, float64) or ``warp`` (MuJoCo Warp, float32; needs
+    the ``warp`` extra). ``legged_design.sim.BACKENDS`` lists them."""
+    device: str = "cpu"
+    """Warp device of the ``warp`` backend: ``cpu`` or ``cuda[:i]`` (mujoco_batch always runs on the CPU)."""
+    nconmax: int = 0
+    """Contacts per world of the ``warp`` backend (0: the most the model's geom pairs can make)."""
+    njmax: int = 0
+    """Constraint rows per world of the ``warp`` backend (0: derived from the contacts, limits and equalities)."""
+
+
+@dataclass
 class EnvConfig:
     num_envs: int = 1024
     num_threads: int = 0
@@ -374,6 +387,7 @@ class Config:
     seed: int = 0
     device: str = "cpu"
     robot: RobotConfig = field(default_factory=RobotConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
     rewards: RewardsConfig = field(default_factory=RewardsConfig)

@@ -37,7 +37,7 @@ from legged_design.envs.quaternion import from_yaw, rotate_inverse
 from legged_design.errors import ConfigError
 from legged_design.rewards.manager import RewardManager
 from legged_design.robots.description import RobotDescription, load_robot
-from legged_design.sim.batch_sim import BatchSim
+from legged_design.sim import make_sim
 
 
 def _plain(node: Any, schema: type) -> Any:
@@ -60,7 +60,8 @@ class LeggedEnv(VecEnv):
         cfg: the root configuration (:class:`legged_design.config.schema.Config` or an equivalent DictConfig);
             reads ``robot``, ``env``, ``control``, ``rewards`` and ``seed``.
         num_envs: overrides ``cfg.env.num_envs`` when given.
-        device: torch device of the returned tensors (the simulator itself runs on the CPU).
+        device: torch device of the returned tensors (the simulator's host arrays are on the CPU whatever
+            ``cfg.sim`` selects).
     """
 
     def __init__(self, cfg: Any, num_envs: int | None = None, device: str = "cpu") -> None:
@@ -85,7 +86,8 @@ class LeggedEnv(VecEnv):
         model = self.robot.load_model()
         model.opt.timestep = float(env_cfg.sim_dt)
         self.law.configure_model(model)
-        self.sim = BatchSim(model, self.num_envs, int(env_cfg.num_threads))
+        # a config saved before the ``sim`` node existed runs on the default backend
+        self.sim = make_sim(model, self.num_envs, getattr(cfg, "sim", None), int(env_cfg.num_threads))
         self.decimation = int(env_cfg.decimation)
         if self.decimation < 1:
             raise ValueError(f"env.decimation={self.decimation} must be at least 1")

@@ -1,0 +1,37 @@
+"""Simulation backends behind one interface (the attributes and methods of :class:`BatchSim`).
+
+``sim.backend`` picks one (:data:`BACKENDS`): ``mujoco_batch`` (default, MuJoCo's CPU batch) or ``warp``
+(MuJoCo Warp; CPU or CUDA device, optional dependency). :func:`make_sim` builds it from the ``sim`` config.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+
+from legged_design.errors import ConfigError
+
+#: Valid values of ``sim.backend``.
+BACKENDS: tuple[str, ...] = ("mujoco_batch", "warp")
+
+
+def check_backend(backend: str) -> str:
+    """``backend`` if it is one of :data:`BACKENDS`, else a :class:`ConfigError` listing them."""
+    if backend not in BACKENDS:
+        raise ConfigError(f"sim.backend={backend!r} is not a simulation backend; valid: {', '.join(BACKENDS)}")
+    return backend
+
+
+def make_sim(model: mujoco.MjModel, num_envs: int, sim_cfg: Any = None, num_threads: int = 0) -> Any:
+    """The simulator of ``num_envs`` copies of ``model`` that ``sim_cfg`` (a ``SimConfig``-like node, or None
+    for the defaults) selects. ``num_threads`` sizes the mujoco_batch thread pool (``env.num_threads``)."""
+    backend = check_backend(str(getattr(sim_cfg, "backend", "mujoco_batch")))
+    if backend == "mujoco_batch":
+        from legged_design.sim.batch_sim import BatchSim
+
+        return BatchSim(model, num_envs, num_threads)
+    from legged_design.sim.warp_sim import WarpSim
+
+    return WarpSim(model, num_envs, device=str(getattr(sim_cfg, "device", "cpu")),
+                   nconmax=int(getattr(sim_cfg, "nconmax", 0)), njmax=int(getattr(sim_cfg, "njmax", 0)))

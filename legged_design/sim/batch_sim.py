@@ -9,8 +9,9 @@ first use. Diverged simulations (non-finite state, or MuJoCo's bad-qpos/qvel/qac
 itself resets the data) are reported by :meth:`BatchSim.step` so that the environment can reset them and count
 them, instead of crashing a long run.
 
-This is the boundary a GPU backend (MuJoCo Warp) would implement a second time: the environment only uses the
-attributes and methods defined here.
+This is the boundary of the simulation backends: the environment only uses the attributes and methods defined
+here, and :class:`legged_design.sim.warp_sim.WarpSim` implements them a second time on MuJoCo Warp
+(``sim.backend``, :func:`legged_design.sim.make_sim`).
 """
 
 from __future__ import annotations
@@ -45,6 +46,9 @@ class BatchSim:
         num_envs: number of simulations.
         num_threads: threads of the batch's pool; 0 uses all cores.
     """
+
+    backend = "mujoco_batch"
+    device = "cpu"
 
     def __init__(self, model: mujoco.MjModel, num_envs: int, num_threads: int = 0) -> None:
         if num_envs < 1:
@@ -102,6 +106,15 @@ class BatchSim:
         self.qpos[ids] = qpos
         self.qvel[ids] = qvel
         self.batch.forward(ids, stage=stage)
+
+    # ------------------------------------------------------------------ snapshots (benchmarks)
+    def snapshot(self) -> np.ndarray:
+        """A copy of the full state of every simulation."""
+        return self.batch.state.copy()
+
+    def restore(self, snapshot: np.ndarray) -> None:
+        """Set the state saved by :meth:`snapshot`."""
+        self.batch.state[:] = snapshot
 
     # ------------------------------------------------------------------ per-environment model fields
     def expand(self, name: str) -> np.ndarray:
