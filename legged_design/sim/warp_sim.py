@@ -89,7 +89,9 @@ def _import_warp() -> tuple[Any, Any]:
         raise ConfigError(f"sim.backend=warp: {reason}; or use sim.backend=mujoco_batch")
     import warp as wp
 
-    wp.config.quiet = True  # before mujoco_warp initialises warp: no banner in every stage's output
+    # before mujoco_warp initialises warp: no banner and no line per compiled module in every stage's output
+    # (the first build on a cold kernel cache compiles for a minute or more; later ones load from the cache)
+    wp.config.log_level = max(wp.config.log_level, wp.LOG_WARNING)
     import mujoco_warp as mjw
 
     return wp, mjw
