@@ -1,11 +1,15 @@
 # legged_design: one target per pipeline stage. Every target creates the virtual environment when missing.
 # Variables: NAME (run name, outputs in runs/$(NAME)/), PRESET (quick | paper | tiny), ARGS (extra Hydra overrides;
-# for benchmarks, extra flags). compare-optimizers also takes METHODS, SEEDS and BUDGET.
+# for benchmarks, extra flags), SIM (simulation backend: mujoco_batch | warp; sim.backend), EXTRAS (optional
+# dependencies installed with the project: dev,warp; drop warp to leave MuJoCo Warp out). compare-optimizers also
+# takes METHODS, SEEDS and BUDGET.
 PYTHON ?= python3
 VENV ?= .venv
 TORCH ?= torch==2.13.0
 NAME ?= default
 PRESET ?= quick
+SIM ?= mujoco_batch
+EXTRAS ?= dev,warp
 ARGS ?=
 METHODS ?= composite composite_fb saas gp random grid
 SEEDS ?= 5
@@ -13,7 +17,7 @@ BUDGET ?= 40
 TEST_WORKERS ?= 2
 PY := $(VENV)/bin/python
 RUN := $(PY) -m legged_design.stages
-OVR := name=$(NAME) preset=$(PRESET) $(ARGS)
+OVR := name=$(NAME) preset=$(PRESET) sim.backend=$(SIM) $(ARGS)
 
 .PHONY: help install test test-all test-slow lint bench bench-env bench-objective compare-rewards train play eval-walk tensorboard \
         rollout optimize compare-optimizers bo-recovery retrain velocity cot payload statics closed-loop report report-check pipeline clean-runs
@@ -25,9 +29,9 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --upgrade "pip>=24"
 	$(VENV)/bin/pip install "$(TORCH)"
-	$(VENV)/bin/pip install -e ".[dev]"
+	$(VENV)/bin/pip install -e ".[$(EXTRAS)]"
 
-install: $(PY)  ## create .venv: torch (CPU wheel) first, then the project with dev extras
+install: $(PY)  ## create .venv: torch (CPU wheel) first, then the project with the EXTRAS (dev, warp)
 
 test: $(PY)  ## run the tests that are not slow (tiny configs, real MuJoCo / rsl_rl / BoTorch), on TEST_WORKERS processes
 	$(PY) -m pytest -q -m "not slow" -n $(TEST_WORKERS)

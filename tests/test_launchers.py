@@ -38,3 +38,37 @@ def test_launcher_sweep_runs_one_job_per_seed_in_its_own_run_directory(launcher,
     built = instantiate(jobs[0].hydra.launcher)  # the plugin is installed and accepts every configured setting
     assert isinstance(built, Launcher)
     assert f"{type(built).__module__}.{type(built).__name__}" == plugin
+
+
+#: The GPU sweep of conf/hydra/launcher/slurm_gpu.yaml and the README: seeds x masses x variants of the retraining
+#: on the warp backend, one run directory per job, the design files of one finished pipeline run.
+GPU_SWEEP = [
+    "preset=paper", "sim.backend=warp", "sim.device=cuda:0",
+    "retrain.seeds=[0],[1],[2]", "retrain.design_mass=1,2,3", "retrain.variants=[pea],[baseline]",
+    "retrain.theta_file=runs/paper/design/${mass_tag:retrain.design_mass}/theta.json",
+    "run_dir=runs/paper_sweep/${mass_tag:retrain.design_mass}_${retrain.variants.0}_s${retrain.seeds.0}",
+]
+
+
+def test_gpu_sweep_of_seeds_masses_and_variants_is_one_warp_job_per_run_directory():
+    parser = OverridesParser.create()
+    batches = BasicSweeper.split_arguments(parser.parse_overrides(GPU_SWEEP), max_batch_size=None)
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        jobs = [compose("config", overrides=["hydra/launcher=slurm_gpu", *job], return_hydra_config=True)
+                for batch in batches for job in batch]
+    assert len(jobs) == 3 * 3 * 2
+    run_dirs = [str(job.run_dir) for job in jobs]
+    assert len(set(run_dirs)) == len(jobs)  # one run directory per job
+    assert "runs/paper_sweep/mass_3_baseline_s2" in run_dirs
+    combos = {(tuple(job.retrain.seeds), job.retrain.design_mass, tuple(job.retrain.variants)) for job in jobs}
+    assert len(combos) == len(jobs)
+    for job in jobs:
+        assert job.sim.backend == "warp" and job.sim.device == "cuda:0" and job.preset == "paper"
+        assert len(job.retrain.seeds) == 1 and len(job.retrain.variants) == 1
+        tag = f"mass_{int(job.retrain.design_mass)}"
+        assert job.retrain.theta_file == f"runs/paper/design/{tag}/theta.json"  # the stages' own names
+        assert job.hydra.run.dir == job.run_dir
+    launcher = jobs[0].hydra.launcher
+    assert launcher.gpus_per_node == 1 and launcher.array_parallelism == 32  # inherits conf/hydra/launcher/slurm
+    built = instantiate(launcher)
+    assert type(built).__name__ == "SlurmLauncher"

@@ -1,0 +1,12 @@
+# Cluster sweeps on GPUs (hydra-submitit-launcher): one SLURM job per Hydra job, each on one GPU with the MuJoCo
+# Warp backend. The seeds x masses x variants sweep of the retraining (README, "Scale-out"):
+#   python -m legged_design.stages.retrain -m hydra/launcher=slurm_gpu preset=paper sim.backend=warp sim.device=cuda:0 \
+#     'retrain.seeds=[0],[1],[2]' retrain.design_mass=1,2,3 'retrain.variants=[pea],[baseline]' \
+#     'retrain.theta_file=runs/paper/design/${mass_tag:retrain.design_mass}/theta.json' \
+#     'run_dir=runs/paper_sweep/${mass_tag:retrain.design_mass}_${retrain.variants.0}_s${retrain.seeds.0}'
+defaults:
+  - slurm
+gpus_per_node: 1
+cpus_per_task: 8   # the env's observations, rewards and resets run on the host
+mem_gb: 32
+timeout_min: 240
