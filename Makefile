@@ -47,8 +47,8 @@ lint: $(PY)  ## ruff
 
 bench: bench-env bench-objective  ## all benchmarks
 
-bench-env: $(PY)  ## env vs raw batched MuJoCo vs naive loop -> runs/bench/env.json
-	$(PY) benchmarks/bench_env.py
+bench-env: $(PY)  ## env vs raw batched physics vs naive loop, per backend (ARGS: --backend, --device, --num-envs) -> runs/bench/env.json
+	$(PY) benchmarks/bench_env.py $(ARGS)
 
 bench-objective: $(PY)  ## batched design objective throughput (theta/s)
 	$(PY) benchmarks/bench_objective.py
