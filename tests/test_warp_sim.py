@@ -236,8 +236,8 @@ def test_warp_get_data_carries_the_worlds_fields(robot):
 
 
 @needs_warp
-@pytest.mark.slow
 def test_tiny_training_run_on_warp(tmp_path):
+    """The training stage's command line on the warp backend: two PPO iterations, checkpoints written."""
     run = tmp_path / "run"
     cmd = [sys.executable, "-m", "legged_design.stages.train", "preset=tiny", "sim.backend=warp",
            "train.max_iterations=2", f"run_dir={run}"]

@@ -78,7 +78,11 @@ class SimBufferError(InputError, RuntimeError):
 def warp_available() -> str | None:
     """None when ``mujoco_warp`` and ``warp`` import; otherwise why not (for test skips and errors)."""
     for name in ("warp", "mujoco_warp"):
-        if importlib.util.find_spec(name) is None:
+        try:
+            found = importlib.util.find_spec(name) is not None
+        except (ImportError, ValueError):  # a broken or blocked installation
+            found = False
+        if not found:
             return f"{name} is not installed (pip install -e '.[warp]')"
     return None
 
