@@ -19,7 +19,7 @@ PY := $(VENV)/bin/python
 RUN := $(PY) -m legged_design.stages
 OVR := name=$(NAME) preset=$(PRESET) sim.backend=$(SIM) $(ARGS)
 
-.PHONY: help install test test-all test-slow lint bench bench-env bench-objective compare-rewards train play eval-walk tensorboard \
+.PHONY: help install test test-all test-slow lint bench bench-env bench-objective compare-rewards train train-conditioned play eval-walk tensorboard \
         rollout optimize compare-optimizers bo-recovery retrain velocity cot payload statics closed-loop report report-check pipeline clean-runs
 
 help:  ## list the targets
@@ -58,6 +58,9 @@ compare-rewards: $(PY)  ## PBRS vs baseline rewards, 3 seeds each -> runs/reward
 
 train: $(PY)  ## stage 1: train a policy -> runs/$(NAME)/train/
 	$(RUN).train $(OVR)
+
+train-conditioned: $(PY)  ## one policy over the whole spring design box (design in its input) -> runs/$(NAME)/conditioned/
+	$(RUN).train_conditioned $(OVR)
 
 play: $(PY)  ## evaluate a trained policy, write a video, export ONNX + TorchScript
 	$(RUN).play $(OVR)

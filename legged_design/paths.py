@@ -72,6 +72,14 @@ class RunPaths:
     def train(self) -> Path:
         return self.root / "train"
 
+    #: Stage name (and directory) of the design-conditioned policy.
+    CONDITIONED = "conditioned"
+
+    @property
+    def conditioned(self) -> Path:
+        """``conditioned/``: the design-conditioned policy (``stages/train_conditioned.py``)."""
+        return self.root / self.CONDITIONED
+
     # -------------------------------------------------------------------------------------------- roll-outs
     @property
     def rollouts(self) -> Path:
@@ -96,14 +104,17 @@ class RunPaths:
     def design(self) -> Path:
         return self.root / "design"
 
-    def design_run(self, mass: float, seed: int = 0, closed_loop: bool = False) -> Path:
-        """``design/mass_<m>[_seed<s>][_closed_loop]/``: one BO run (seed 0 has no suffix)."""
+    def design_run(self, mass: float, seed: int = 0, closed_loop: bool = False, policy: str = "recorded") -> Path:
+        """``design/mass_<m>[_seed<s>][_closed_loop[_conditioned]]/``: one BO run (seed 0 has no suffix; a
+        closed-loop run on the design-conditioned policy ends in ``_conditioned``)."""
         name = mass_tag(mass) + ("" if int(seed) == 0 else f"_seed{int(seed)}")
-        return self.design / (name + ("_closed_loop" if closed_loop else ""))
+        if closed_loop:
+            name += "_closed_loop" + ("" if policy == "recorded" else f"_{policy}")
+        return self.design / name
 
-    def theta(self, mass: float, seed: int = 0, closed_loop: bool = False) -> Path:
+    def theta(self, mass: float, seed: int = 0, closed_loop: bool = False, policy: str = "recorded") -> Path:
         """The design file of one BO run."""
-        return self.design_run(mass, seed, closed_loop) / "theta.json"
+        return self.design_run(mass, seed, closed_loop, policy) / "theta.json"
 
     def table1_stem(self, seed: int = 0) -> str:
         return "table1" if int(seed) == 0 else f"table1_seed{int(seed)}"

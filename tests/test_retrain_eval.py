@@ -172,3 +172,31 @@ def test_optimize_on_the_closed_loop_objective(make_cfg):
     assert len(history) == 5
     assert all(0.0 <= h["parts"]["fall_rate"] <= 1.0 and h["cost"] > 0 for h in history)
     assert not (Path(cfg.run_dir) / "design" / "table1.md").exists()  # replay outputs untouched
+
+
+def test_closed_loop_bo_on_the_design_conditioned_policy_resumes_without_lost_or_repeated_evaluations(make_cfg):
+    """The conditioned policy trains with a design per robot, then walks every BO candidate in closed loop; a
+    run killed after three evaluations resumes with those three kept and the rest evaluated once."""
+    from legged_design.stages.train_conditioned import run_conditioned_training
+
+    cfg = make_cfg("design.closed_loop.enabled=true", "design.closed_loop.policy=conditioned", "design.added_mass=1.0",
+                   "design.closed_loop.robots=2", "design.closed_loop.candidates=2", "design.closed_loop.duration_s=0.3",
+                   "design.closed_loop.settle_s=0.1", "design.bo.budget=5", "design.bo.num_initial=4",
+                   "design.closed_loop.model=gp")
+    summary = run_conditioned_training(cfg)
+    saved = OmegaConf.load(Path(cfg.run_dir) / "conditioned" / "config.yaml")
+    assert summary["iterations"] >= 1 and saved.control.type == "S" and saved.env.design_rand.enabled
+    assert "spring" in saved.env.observations.policy and "spring" not in saved.env.observations.critic_extra
+    theta_file = Path(run_optimize(cfg)["1.0"])
+    assert theta_file.parent.name == "mass_1_closed_loop_conditioned"
+    history_file = theta_file.parent / "history.jsonl"
+    full = history_file.read_text().splitlines()
+    assert len(full) == 5
+    history_file.write_text("\n".join(full[:3]) + "\n")  # killed after the third evaluation
+    theta_file.unlink()
+    run_optimize(cfg)
+    resumed = history_file.read_text().splitlines()
+    assert resumed[:3] == full[:3]
+    assert [json.loads(line)["index"] for line in resumed] == list(range(5))
+    doc = json.loads(theta_file.read_text())
+    assert doc["evaluations"] == 5 and doc["objective"]["policy_kind"] == "conditioned"

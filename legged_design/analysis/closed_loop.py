@@ -22,7 +22,6 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from legged_design.analysis.evaluation import eval_config, run_policy
 from legged_design.config.design import ObjectiveConfig
 from legged_design.design.objective import reference_cost
-from legged_design.design.params import theta_to_joint
 from legged_design.design.rollout_file import Rollout
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.rl import load_policy
@@ -97,13 +96,8 @@ class ClosedLoopObjective:
         env, r = self.env, self.robots
         owner = np.arange(self.candidates) % len(thetas)  # design of each robot group
         robot_owner = np.repeat(owner, r)
-        K = np.zeros((env.num_envs, 6))
-        q0 = np.zeros((env.num_envs, 6))
-        for i, th in enumerate(thetas):
-            k, q = theta_to_joint(th)
-            K[robot_owner == i] = k
-            q0[robot_owner == i] = q
-        env.set_spring(K, q0)
+        # applied at the reset that starts the run; a design-conditioned policy also observes its design there
+        env.set_fixed_design(np.asarray(thetas, dtype=np.float64)[robot_owner])
         run = run_policy(env, self.policy, self.command, self.added_mass, self.duration_s, self.settle_s,
                          record_substeps=True)
         s = run.substeps

@@ -28,6 +28,7 @@ ROBUST_MODES: tuple[str, ...] = ("per_joint", "pooled")
 BO_MODELS: tuple[str, ...] = ("composite", "composite_fb", "saas", "gp")
 #: Coordinates the BO surrogate works in (:mod:`legged_design.design.search_space`).
 SEARCH_SPACES: tuple[str, ...] = ("stiffness_preload", "stiffness_rest")
+CLOSED_LOOP_POLICIES: tuple[str, ...] = ("recorded", "conditioned")
 #: Joint groups sharing one (K, q0) pair (paper Eq. 8-10), from the design robot's ``robot.yaml``.
 GROUP_NAMES: tuple[str, ...] = robot_spec(DEFAULT_ROBOT).spring_group_names
 #: Torch dtypes the batched objective can run in.
@@ -116,6 +117,9 @@ class ClosedLoopConfig:
     duration_s: float = 5.0  # measured window per candidate [s]
     settle_s: float = 1.0  # settling time before measuring [s]
     fall_penalty: float = 20.0  # added to J per unit fall rate (J covers only samples before a fall)
+    policy: str = "recorded"  # who walks with the candidates: "recorded" (the policy the roll-out at that mass was
+    #                           recorded with, unchanged) or "conditioned" (the design-conditioned policy of
+    #                           conditioned/, which sees each candidate in its input); stages/train_conditioned.py
     model: str = "saas"  # surrogate of the closed-loop BO (replaces bo.model): "saas" or "gp"; the composite
     #                      surrogates need the replay objective's separable parts, which a policy couples
 
@@ -260,5 +264,8 @@ def validate_design_config(cfg: Any, prefix: str = "design") -> None:
     if _get(cl, "model") not in ("saas", "gp"):
         raise DesignConfigError(f"{prefix}.closed_loop.model = {_get(cl, 'model')!r}; valid: saas, gp (the "
                                 "composite surrogates need the replay objective's separable parts)")
+    if _get(cl, "policy") not in CLOSED_LOOP_POLICIES:
+        raise DesignConfigError(f"{prefix}.closed_loop.policy = {_get(cl, 'policy')!r}; valid: "
+                                f"{', '.join(CLOSED_LOOP_POLICIES)}")
     if _finite(_get(cl, "duration_s"), f"{prefix}.closed_loop.duration_s") <= 0.0:
         raise DesignConfigError(f"{prefix}.closed_loop.duration_s must be > 0 s")

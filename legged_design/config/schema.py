@@ -204,6 +204,10 @@ class RewardsConfig:
     pbrs_gamma: float = 1.0
     only_positive_rewards: bool = False
     tracking_sigma: float = 0.1
+    """Width σ of the planar-velocity tracking kernel exp(−err²/σ) [(m/s)²]."""
+    tracking_ang_sigma: float = 0.25
+    """Width σ of the yaw-rate tracking kernel [(rad/s)²]: wide enough that a policy turning the wrong way still
+    feels the gradient (exp(−1/σ) at an error of 1 rad/s)."""
     kernel_sigma: float = 0.5
     """Width σ of the squared-exponential kernels exp(−x²/σ) used by potentials and the symmetry term."""
     base_height_target: float = 0.32

@@ -31,9 +31,9 @@ def tracking_lin_vel(env: Any) -> torch.Tensor:
 
 
 def tracking_ang_vel(env: Any) -> torch.Tensor:
-    """exp(−(c_yaw − ω_z)² / σ_track)."""
+    """exp(−(c_yaw − ω_z)² / σ_yaw)."""
     err = torch.square(env.commands[:, 2] - env.base_ang_vel[:, 2])
-    return torch.exp(-err / env.reward_cfg.tracking_sigma)
+    return torch.exp(-err / env.reward_cfg.tracking_ang_sigma)
 
 
 # ---------------------------------------------------------------- base motion

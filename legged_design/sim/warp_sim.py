@@ -373,10 +373,12 @@ class WarpSim:
         ``stiffness`` and ``rest_angle`` broadcast to (len(ids) or num_envs, len(joint_ids)). mujoco_warp reads
         both fields at every substep, so no constants need recomputing.
         """
-        sel = slice(None) if ids is None else np.asarray(ids)
+        joint_ids = np.asarray(joint_ids)
         qadr = self.model.jnt_qposadr[joint_ids]
-        self.expand("jnt_stiffness")[sel, joint_ids] = stiffness
-        self.expand("qpos_spring")[sel, qadr] = rest_angle
+        rows = np.arange(self.num_envs) if ids is None else np.asarray(ids)
+        # np.ix_: the (rows x joints) block, not the pairs (rows[i], joints[i])
+        self.expand("jnt_stiffness")[np.ix_(rows, joint_ids)] = stiffness
+        self.expand("qpos_spring")[np.ix_(rows, qadr)] = rest_angle
 
     def set_const(self, ids: np.ndarray | None = None) -> None:
         """Recompute constants derived from edited model fields (e.g. after a body mass change).

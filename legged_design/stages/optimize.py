@@ -67,19 +67,24 @@ def optimize_closed_loop(cfg: DictConfig, design: DesignConfig, mass: float) -> 
     from legged_design.analysis.closed_loop import ClosedLoopObjective, load_train_config
 
     paths = RunPaths.of(cfg)
-    train_dir = paths.recorded_policy(mass)  # the policy the roll-outs at this mass were recorded with
-    checkpoint = resolve_checkpoint("", train_dir, "train")
     cl = design.closed_loop
+    if cl.policy == "conditioned":
+        train_dir = paths.conditioned
+        checkpoint = resolve_checkpoint("", train_dir, "train-conditioned")
+    else:
+        train_dir = paths.recorded_policy(mass)  # the policy the roll-outs at this mass were recorded with
+        checkpoint = resolve_checkpoint("", train_dir, "train")
     objective = ClosedLoopObjective(load_train_config(train_dir), checkpoint, design.objective, mass,
                                     robots=cl.robots, candidates=cl.candidates, duration_s=cl.duration_s,
                                     settle_s=cl.settle_s, command=tuple(cfg.rollout.command),
                                     torque_limit=recording_torque_limit(cfg), fall_penalty=cl.fall_penalty)
-    out = paths.design_run(mass, int(cfg.seed), closed_loop=True)
+    out = paths.design_run(mass, int(cfg.seed), closed_loop=True, policy=cl.policy)
     print(f"[optimize] closed loop, +{mass:g} kg -> {out}")
     bo = design.bo
     bo.model = cl.model  # a policy couples the joints: no composite surrogate here
     bo.eval_batch_size = max(int(bo.eval_batch_size), int(cl.candidates))  # fill the batched simulation
-    info = {"objective": "closed_loop", "policy": str(checkpoint), "robots_per_candidate": cl.robots,
+    info = {"objective": "closed_loop", "policy": str(checkpoint), "policy_kind": cl.policy,
+            "robots_per_candidate": cl.robots,
             "duration_s": cl.duration_s, "settle_s": cl.settle_s, "command": list(cfg.rollout.command),
             "torque_limit": recording_torque_limit(cfg), "energy_model": design.objective.energy_model,
             "alpha": design.objective.alpha, "robust_quantile": design.objective.robust_quantile,

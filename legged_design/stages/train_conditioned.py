@@ -1,0 +1,59 @@
+"""Stage ``train_conditioned`` (``make train-conditioned``): one policy over the whole spring design box.
+
+The training stage's recipe with control type S on the same motor law, every robot drawing its own symmetric
+spring design at each reset (``env.design_rand``, :mod:`legged_design.envs.design_sampling`) and seeing it in
+its observation (term ``spring`` in the actor's input: the design is known hardware, like the gait clock). A
+closed-loop BO can then ask this one policy how any design of the box performs
+(``design.closed_loop.policy=conditioned``), without a fine-tune per candidate. Writes
+``<run_dir>/conditioned/`` (resumable like ``train``).
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from legged_design.config.schema import ObsTermConfig
+from legged_design.errors import ConfigError
+from legged_design.paths import RunPaths
+from legged_design.stages.common import stage_main
+from legged_design.stages.train import run_training
+
+#: The actor's design term (physical K [N·m/rad] and q0 [rad] per joint, both of order one).
+DESIGN_TERM = ObsTermConfig(scale=1.0, noise=0.0)
+
+
+def conditioned_config(cfg: DictConfig) -> DictConfig:
+    """The training configuration of the design-conditioned policy."""
+    base_law = str(cfg.control.type) if str(cfg.control.type) != "S" else str(cfg.control.spring_base)
+    if base_law not in ("T", "P"):
+        raise ConfigError(f"a design-conditioned policy needs a T or P motor law, the configuration has "
+                          f"control.type={cfg.control.type}; set control=P or control=T")
+    c = copy.deepcopy(cfg)
+    with open_dict(c):
+        c.control.type = "S"
+        c.control.spring_base = base_law
+        c.control.spring.theta_file = ""  # the design comes from the draws
+        c.env.design_rand.enabled = True
+        obs = c.env.observations
+        if "spring" not in obs.policy:
+            obs.policy["spring"] = OmegaConf.structured(DESIGN_TERM)
+        if "spring" in obs.critic_extra:  # the critic sees the actor's terms already
+            del obs.critic_extra["spring"]
+    return c
+
+
+def run_conditioned_training(cfg: DictConfig) -> dict[str, Any]:
+    return run_training(conditioned_config(cfg), stage=RunPaths.CONDITIONED)
+
+
+@stage_main
+def main(cfg: DictConfig) -> None:
+    """Train the design-conditioned policy: ``python -m legged_design.stages.train_conditioned``."""
+    run_conditioned_training(cfg)
+
+
+if __name__ == "__main__":
+    main()
