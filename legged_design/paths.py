@@ -133,6 +133,12 @@ class RunPaths:
         the runs the evaluation stages compare."""
         return [(f"{v}_s{int(s)}", self.retrain(v, int(s))) for v in retrain_cfg.variants for s in retrain_cfg.seeds]
 
+    # -------------------------------------------------------------------------------------------- co-design
+    @property
+    def codesign_loop(self) -> Path:
+        """``codesign_loop/``: the rounds of the co-design loop (``stages/codesign_loop.py``)."""
+        return self.root / "codesign_loop"
+
     # -------------------------------------------------------------------------------------------- evaluation
     @property
     def eval(self) -> Path:

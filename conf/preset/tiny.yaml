@@ -42,3 +42,6 @@ payload:
 statics:
   masses: [0.0, 3.0]
   random_starts: 0
+codesign:
+  max_rounds: 2
+  fine_tune_iterations: 1

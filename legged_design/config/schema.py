@@ -375,6 +375,18 @@ class PayloadConfig:
 
 
 @dataclass
+class CodesignConfig:
+    """The co-design loop (``stages/codesign_loop.py``): replay BO, fine-tune with the design, roll out with the
+    spring, replay BO again, until the design stops moving."""
+
+    max_rounds: int = 3
+    fine_tune_iterations: int = 100
+    """PPO iterations of each round's fine-tune with the current design, at ``retrain.design_mass``."""
+    tolerance: float = 0.05
+    """Stop when no parameter moved more than this fraction of its range in the design box."""
+
+
+@dataclass
 class StaticsConfig:
     """The physics ceiling of payload (``legged_design.analysis.statics``): the least peak motor torque that holds
     double and single support quasi-statically, over the admissible poses, per added base mass."""
@@ -424,6 +436,7 @@ class Config:
     cot: CotConfig = field(default_factory=CotConfig)
     statics: StaticsConfig = field(default_factory=StaticsConfig)
     payload: PayloadConfig = field(default_factory=PayloadConfig)
+    codesign: CodesignConfig = field(default_factory=CodesignConfig)
     preset: str = MISSING
     """Name of the preset that sized this run (``conf/preset/``)."""
 
