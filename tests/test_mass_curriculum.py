@@ -71,3 +71,19 @@ def test_the_env_judges_each_robot_on_its_own_episode(make_cfg):
     lo, hi = env.mass_levels.band(torch.arange(4))
     assert torch.all(env.added_mass >= lo) and torch.all(env.added_mass <= hi) and env.added_mass[0] > 0.75
     assert env.curriculum_state()["mass_levels"]["levels"] == [4, 2, 3, 2]
+
+
+def test_a_share_of_episodes_draws_below_the_band_and_cannot_promote():
+    gen = torch.Generator().manual_seed(2)
+    levels = MassLevels(4000, 0.0, 3.5, 0.5, promote_ratio=0.5, generator=gen, start_level=6, below_fraction=0.3)
+    ids = torch.arange(4000)
+    mass = levels.sample(ids)
+    below = mass < 2.5  # band of level 6: [2.5, 3.0]
+    assert float(below.float().mean()) == pytest.approx(0.3 * 2.5 / 3.0, abs=0.03)  # U(0, 3) lands below 2.5
+    assert torch.all(mass <= 3.0) and torch.all(mass >= 0.0)
+    levels.update(ids, torch.ones(4000), torch.zeros(4000, dtype=torch.bool))
+    promoted = levels.levels == 7
+    assert not promoted[below].any()  # a light episode proves nothing about the level
+    assert float(promoted.float().mean()) == pytest.approx(0.7, abs=0.03)
+    with pytest.raises(ConfigError, match="added_mass_below_fraction = 1.5"):
+        MassLevels(2, 0.0, 3.0, 0.5, 0.5, below_fraction=1.5)

@@ -122,6 +122,9 @@ class DomainRandConfig:
     ``per_robot``: a level per robot, promoted and demoted on its own episodes (``envs/curriculum.py``)."""
     added_mass_start: float = 0.0
     added_mass_step: float = 0.25
+    added_mass_below_fraction: float = 0.0
+    """Per-robot levels: share of episodes whose mass is drawn from anywhere below the level's top instead of its
+    band, so that a robot at a heavy level keeps training light payloads (where a spring's preload lifts it)."""
     added_mass_init_max: float = 0.0
     """Per-robot levels: each robot starts at a random level whose mass is at most this [kg] (legged_gym's
     ``max_init_terrain_level``); robots that cannot carry it fall and are demoted within an episode or two."""

@@ -9,7 +9,9 @@ Like legged_gym's terrain levels (and mjlab's ``terrain_levels_vel``), every rob
 * nowhere otherwise,
 
 and its next episode carries an added base mass drawn uniformly from its level's band
-:math:`[(\\ell - 1)\\,\\Delta m, \\ell\\,\\Delta m] \\cap [m_{lo}, m_{hi}]` (level 0 carries :math:`m_{lo}`). Unlike a
+:math:`[(\\ell - 1)\\,\\Delta m, \\ell\\,\\Delta m] \\cap [m_{lo}, m_{hi}]` (level 0 carries :math:`m_{lo}`), or, in a
+share ``below_fraction`` of the episodes, from :math:`[m_{lo}, \\ell\\,\\Delta m]` (such an episode can demote the
+robot, not promote it). Unlike a
 shared upper bound, which stalls as soon as a few robots fall at the frontier, the population spreads over the
 levels it can carry, and each robot is pushed exactly as far as it succeeds.
 """
@@ -29,7 +31,7 @@ class MassLevels:
 
     def __init__(self, num_envs: int, mass_lo: float, mass_hi: float, step: float, promote_ratio: float,
                  generator: torch.Generator | None = None, start_level: int = 0,
-                 init_max_mass: float = 0.0) -> None:
+                 init_max_mass: float = 0.0, below_fraction: float = 0.0) -> None:
         if step <= 0.0:
             raise ConfigError(f"env.domain_rand.added_mass_step = {step} must be > 0 for per-robot mass levels")
         if not 0.0 <= mass_lo <= mass_hi:
@@ -37,6 +39,10 @@ class MassLevels:
         self.mass_lo, self.mass_hi, self.step = float(mass_lo), float(mass_hi), float(step)
         self.max_level = max(0, math.ceil((self.mass_hi - self.mass_lo) / self.step - 1e-9))
         self.promote_ratio = float(promote_ratio)
+        if not 0.0 <= below_fraction <= 1.0:
+            raise ConfigError(f"env.domain_rand.added_mass_below_fraction = {below_fraction} must lie in [0, 1]")
+        self.below_fraction = float(below_fraction)
+        self.below_episode = torch.zeros(num_envs, dtype=torch.bool)
         self.gen = generator
         self.levels = torch.full((num_envs,), min(int(start_level), self.max_level), dtype=torch.long)
         init_top = min(self.max_level, math.floor(max(init_max_mass - self.mass_lo, 0.0) / self.step + 1e-9))
@@ -46,7 +52,8 @@ class MassLevels:
 
     def update(self, ids: torch.Tensor, tracking_ratio: torch.Tensor, fell: torch.Tensor) -> None:
         """Promote or demote the robots ``ids`` whose episodes just ended."""
-        up = (~fell) & (tracking_ratio >= self.promote_ratio)
+        # an episode drawn below the band proves nothing about the level: it can demote, not promote
+        up = (~fell) & (tracking_ratio >= self.promote_ratio) & ~self.below_episode[ids]
         self.levels[ids] = (self.levels[ids] + up.long() - fell.long()).clamp(0, self.max_level)
 
     def band(self, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -57,8 +64,14 @@ class MassLevels:
         return lo, hi
 
     def sample(self, ids: torch.Tensor) -> torch.Tensor:
-        """Added masses for the next episodes of ``ids``."""
+        """Added masses for the next episodes of ``ids``: from each robot's band, or with probability
+        ``below_fraction`` from anywhere below its band's top (lighter payloads are not free with a spring sized
+        for a heavy one: its preload then lifts the robot)."""
         lo, hi = self.band(ids)
+        if self.below_fraction > 0:
+            below = torch.rand(len(ids), generator=self.gen) < self.below_fraction
+            lo = torch.where(below, torch.full_like(lo, self.mass_lo), lo)
+            self.below_episode[ids] = below
         return lo + (hi - lo) * torch.rand(len(ids), generator=self.gen)
 
     def statistics(self) -> dict[str, float]:
