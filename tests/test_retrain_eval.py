@@ -130,6 +130,12 @@ def test_retrain_and_velocity_protocol(make_cfg, tmp_path):
             assert row["gain_percent"] == pytest.approx(100.0 * (p - b) / b)
         else:
             assert np.isnan(row["gain_percent"])
+    # the second sweep without the motor envelope, at 0 kg only (the default envelope_off_masses)
+    assert "envelope_off" in result["table"][0]["pea"] and "envelope_off" not in result["table"][1]["pea"]
+    for run in result["runs"].values():
+        off = run["envelope_off"]["0.0"]
+        assert all(c["motor_envelope_binding_fraction"] is None for c in off["curve"])  # really off
+        assert all(0.0 <= c["motor_envelope_binding_fraction"] <= 1.0 for c in run["masses"]["0.0"]["curve"])
 
 
 def test_energy_meter_integrates_motor_work_exactly(make_cfg):

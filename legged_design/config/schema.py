@@ -346,6 +346,9 @@ class VelocityConfig:
     max_fall_rate: float = 0.05
     """A command counts only where at most this fraction of robots falls."""
     masses: list[float] = field(default_factory=lambda: [0.0, 3.0])
+    envelope_off_masses: list[float] = field(default_factory=lambda: [0.0])
+    """Masses swept a second time with the motor's torque-speed envelope off (``control.motor_envelope``): the
+    maximum velocity it costs. Empty: no second sweep."""
 
 
 @dataclass

@@ -8,7 +8,9 @@ is the highest mean measured v_x (over robots that did not fall, body frame) amo
 ``max_fall_rate`` of the robots fell (0 m/s when no command qualifies). The curriculum's converged forward range
 (the paper's measure) is reported beside it. Seeds give mean ± 95 % CI (Student t); the gain is PEA over baseline
 in %, also paired seed by seed, and as a paired Student-t interval on the per-seed log ratio
-(``log_ratio_paired``).
+(``log_ratio_paired``). At ``velocity.envelope_off_masses`` the sweep runs again with the motor's torque-speed
+envelope off: the velocity the real motor limits cost (``envelope_off``), beside how often the envelope bound the
+motors at the fastest qualifying command (``envelope_binding_at_max``).
 
 Writes ``<run_dir>/eval/velocity.json`` and ``<run_dir>/eval/velocity.png``.
 """
@@ -32,8 +34,38 @@ from legged_design.stages.common import set_torch_threads, stage_main, write_jso
 PAPER = {"baseline_m_s": 2.5083, "pea_m_s": 2.9876, "gain_percent": 19.11}
 
 
+def _sweep(env: LeggedEnv, policy: Any, commands: np.ndarray, n: int, mass: float, vc: Any,
+           name: str) -> dict[str, Any]:
+    """One mass: every command on ``n`` robots, the curve and the maximum velocity."""
+    cmd = np.zeros((n * len(commands), 3))
+    cmd[:, 0] = np.repeat(commands, n)
+    run = run_policy(env, policy, cmd, float(mass), float(vc.duration_s), float(vc.settle_s))
+    rows = []
+    for i, v in enumerate(commands):
+        s = tracking_summary(run.subset(np.arange(i * n, (i + 1) * n)), env.torque_limit)
+        rows.append({"vx_cmd": float(v), "vx_mean": s["vx_mean"], "fall_rate": s["fall_rate"],
+                     "vx_abs_error": s["vx_abs_error"], "joint_speed_abs_p99": s["joint_speed_abs_p99"],
+                     "motor_envelope_binding_fraction": s["motor_envelope_binding_fraction"]})
+    ok = [r for r in rows if r["fall_rate"] <= vc.max_fall_rate and np.isfinite(r["vx_mean"])]
+    # the top command qualifying means the sweep, not the policy, set the maximum: flag it
+    censored = bool(ok) and ok[-1] is rows[-1]
+    if censored:
+        print(f"[velocity] warning: {name} at +{float(mass):g} kg still walks at the top command "
+              f"{commands[-1]:g} m/s; raise velocity.v_max for an uncensored maximum")
+    best = max(ok, key=lambda r: r["vx_mean"], default=None)
+    return {
+        "curve": rows,
+        # no command with few enough falls: the policy cannot walk reliably at this mass, 0 m/s
+        "max_velocity": best["vx_mean"] if best else 0.0,
+        "censored_by_v_max": censored,
+        # how often the torque-speed envelope bound the motors on the fastest qualifying command
+        "envelope_binding_at_max": best["motor_envelope_binding_fraction"] if best else None,
+    }
+
+
 def velocity_sweep(train_dir: Path, vc: Any, torch_threads: int = 0) -> dict[str, Any]:
-    """Sweep forward commands for the policy trained in ``train_dir`` (its own saved configuration)."""
+    """Sweep forward commands for the policy trained in ``train_dir`` (its own saved configuration); with
+    ``velocity.envelope_off_masses``, again at those masses with the motor's torque-speed envelope switched off."""
     cfg = OmegaConf.load(train_dir / "config.yaml")
     checkpoint = resolve_checkpoint("", train_dir, "retrain")
     set_torch_threads(torch_threads)
@@ -42,27 +74,14 @@ def velocity_sweep(train_dir: Path, vc: Any, torch_threads: int = 0) -> dict[str
     result: dict[str, Any] = {"checkpoint": str(checkpoint), "masses": {}}
     env = LeggedEnv(eval_config(cfg, n * len(commands), vc.duration_s + vc.settle_s))
     _, policy = load_policy(env, cfg.train, checkpoint)
-    cmd = np.zeros((n * len(commands), 3))
-    cmd[:, 0] = np.repeat(commands, n)
     for mass in vc.masses:
-        run = run_policy(env, policy, cmd, float(mass), float(vc.duration_s), float(vc.settle_s))
-        rows = []
-        for i, v in enumerate(commands):
-            s = tracking_summary(run.subset(np.arange(i * n, (i + 1) * n)), env.torque_limit)
-            rows.append({"vx_cmd": float(v), "vx_mean": s["vx_mean"], "fall_rate": s["fall_rate"],
-                         "vx_abs_error": s["vx_abs_error"]})
-        ok = [r for r in rows if r["fall_rate"] <= vc.max_fall_rate and np.isfinite(r["vx_mean"])]
-        # the top command qualifying means the sweep, not the policy, set the maximum: flag it
-        censored = bool(ok) and ok[-1] is rows[-1]
-        if censored:
-            print(f"[velocity] warning: {train_dir.name} at +{float(mass):g} kg still walks at the top command "
-                  f"{commands[-1]:g} m/s; raise velocity.v_max for an uncensored maximum")
-        result["masses"][str(float(mass))] = {
-            "curve": rows,
-            # no command with few enough falls: the policy cannot walk reliably at this mass, 0 m/s
-            "max_velocity": max((r["vx_mean"] for r in ok), default=0.0),
-            "censored_by_v_max": censored,
-        }
+        result["masses"][str(float(mass))] = _sweep(env, policy, commands, n, float(mass), vc, train_dir.name)
+    if list(vc.envelope_off_masses) and env.motor_envelope:
+        off = LeggedEnv(eval_config(cfg, n * len(commands), vc.duration_s + vc.settle_s,
+                                    control_overrides={"motor_envelope": False}))
+        _, policy_off = load_policy(off, cfg.train, checkpoint)
+        result["envelope_off"] = {str(float(m)): _sweep(off, policy_off, commands, n, float(m), vc, train_dir.name)
+                                  for m in vc.envelope_off_masses}
     curriculum = train_dir / "curriculum.json"
     if curriculum.is_file():
         result["curriculum_max_lin_vel_x"] = json.loads(curriculum.read_text())["lin_vel_x"][1]
@@ -86,6 +105,13 @@ def evaluate_velocity(cfg: DictConfig) -> dict[str, Any]:
             row[variant] = {"max_velocity_mean": mean, "ci95": ci, "seeds": count, "per_seed": values,
                             "censored_seeds": sum(bool(runs[f"{variant}_s{s}"]["masses"][key].get("censored_by_v_max"))
                                                   for s in cfg.retrain.seeds)}
+        off = [runs[f"{v}_s{s}"].get("envelope_off", {}).get(key) for v in cfg.retrain.variants
+               for s in cfg.retrain.seeds]
+        if all(o is not None for o in off):
+            for variant in cfg.retrain.variants:
+                values = [runs[f"{variant}_s{s}"]["envelope_off"][key]["max_velocity"] for s in cfg.retrain.seeds]
+                mean, ci, count = mean_ci95(np.array(values))
+                row[variant]["envelope_off"] = {"max_velocity_mean": mean, "ci95": ci, "per_seed": values}
         if "pea" in row and "baseline" in row:
             b, p = row["baseline"]["max_velocity_mean"], row["pea"]["max_velocity_mean"]
             row["gain_percent"] = 100.0 * (p - b) / b if b and np.isfinite(b) and b > 0 else float("nan")
@@ -105,6 +131,11 @@ def evaluate_velocity(cfg: DictConfig) -> dict[str, Any]:
         parts = [f"{v}: {row[v]['max_velocity_mean']:.3f} ± {row[v]['ci95']:.3f} m/s" for v in cfg.retrain.variants]
         print(f"[velocity] +{row['added_mass']:g} kg: " + ", ".join(parts)
               + (f", gain {row['gain_percent']:+.1f} %" if np.isfinite(row.get("gain_percent", np.nan)) else ""))
+        for variant in cfg.retrain.variants:
+            if "envelope_off" in row[variant]:
+                o = row[variant]["envelope_off"]
+                print(f"[velocity] +{row['added_mass']:g} kg, {variant} with the motor envelope off: "
+                      f"{o['max_velocity_mean']:.3f} ± {o['ci95']:.3f} m/s")
     return result
 
 
