@@ -20,7 +20,7 @@ RUN := $(PY) -m legged_design.stages
 OVR := name=$(NAME) preset=$(PRESET) sim.backend=$(SIM) $(ARGS)
 
 .PHONY: help install test test-all test-slow lint bench bench-env bench-objective compare-rewards train train-conditioned play eval-walk tensorboard \
-        rollout optimize compare-optimizers bo-recovery retrain velocity cot payload statics closed-loop codesign-loop report report-check pipeline clean-runs
+        rollout optimize compare-optimizers bo-recovery retrain velocity cot payload statics closed-loop codesign-loop codesign report report-check pipeline clean-runs
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-20s %s\n", $$1, $$2}'
@@ -101,6 +101,9 @@ statics: $(PY)  ## least motor torque that holds a stance per added mass, no spr
 
 codesign-loop: $(PY)  ## replay BO -> fine-tune with the design -> roll out with the spring -> replay BO, until the design settles -> runs/$(NAME)/codesign_loop/
 	$(RUN).codesign_loop $(OVR)
+
+codesign: $(PY)  ## replay BO vs closed-loop BO (conditioned policy) vs co-design loop, fine-tuned on held-out seeds -> runs/$(NAME)/codesign/compare.json
+	$(RUN).codesign $(OVR)
 
 closed-loop: $(PY)  ## J of the design in closed loop (unchanged and retrained policies) -> runs/$(NAME)/eval/
 	$(RUN).closed_loop $(OVR)

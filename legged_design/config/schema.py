@@ -390,6 +390,12 @@ class CodesignConfig:
     """PPO iterations of each round's fine-tune with the current design, at ``retrain.design_mass``."""
     tolerance: float = 0.05
     """Stop when no parameter moved more than this fraction of its range in the design box."""
+    methods: list[str] = field(default_factory=lambda: ["replay", "closed_loop", "codesign_loop"])
+    """Methods the comparison stage (``stages/codesign.py``) fine-tunes and measures."""
+    eval_seeds: list[int] = field(default_factory=lambda: [100, 101, 102])
+    """Held-out seeds of the comparison's fine-tunes (no optimisation used them)."""
+    prediction_designs: int = 8
+    """Designs of the conditioned BO's history fine-tuned to rate its predictions (Spearman); 0: none."""
 
 
 @dataclass

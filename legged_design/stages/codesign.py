@@ -1,0 +1,229 @@
+"""Stage ``codesign`` (``make codesign``): three ways to a spring design, compared on the same footing.
+
+Methods (``codesign.methods``), each a design file at ``retrain.design_mass``:
+
+- ``replay``: the paper's replay BO on roll-outs recorded without springs (``design/mass_<m>/theta.json``);
+- ``closed_loop``: BO of J measured in closed loop with the design-conditioned policy
+  (``design/mass_<m>_closed_loop_conditioned/theta.json``; ``make train-conditioned``, then ``make optimize``
+  with ``design.closed_loop.enabled=true design.closed_loop.policy=conditioned``);
+- ``codesign_loop``: the co-design loop's design (``codesign_loop/theta.json``, ``make codesign-loop``).
+
+For each method and each held-out seed of ``codesign.eval_seeds`` (seeds no optimisation used) the trained policy
+is fine-tuned with the design by the retraining recipe and budget (``retrain.max_iterations``), into
+``codesign/<method>_s<seed>/``. On fresh robots it then measures the closed-loop J at the design mass (the
+optimiser's J from the simulated motor torque, ``design.closed_loop`` sizes), the payload capacity (``payload``) and
+the maximum forward velocity at 0 kg and the design mass (``velocity``); means with Student-t 95 % intervals over
+the seeds. With ``codesign.prediction_designs`` > 0, that many designs of the conditioned BO's history are also
+fine-tuned (first held-out seed) and their fine-tuned J compared with the conditioned policy's J by rank
+(Spearman): how well one conditioned policy predicts what a fine-tuned policy achieves.
+
+Writes ``codesign/compare.json`` and ``codesign/compare.png``.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from legged_design.analysis.closed_loop import closed_loop_check, load_train_config
+from legged_design.analysis.stats import mean_ci95
+from legged_design.config.design import ObjectiveConfig
+from legged_design.config.schema import recording_torque_limit
+from legged_design.design.params import theta_to_dict
+from legged_design.envs.springs import read_theta_file
+from legged_design.errors import InputError
+from legged_design.paths import RunPaths
+from legged_design.rl import resolve_checkpoint
+from legged_design.stages.common import set_torch_threads, stage_main, write_json
+from legged_design.stages.payload import policy_payload
+from legged_design.stages.retrain import variant_config
+from legged_design.stages.train import run_training
+from legged_design.stages.velocity import velocity_sweep
+
+METHODS = ("replay", "closed_loop", "codesign_loop")
+
+
+class MissingDesignError(InputError, FileNotFoundError):
+    """A method's design file does not exist yet."""
+
+
+def method_design(paths: RunPaths, method: str, mass: float, seed: int) -> tuple[Path, str]:
+    """The design file of a method and the command that makes it."""
+    files = {
+        "replay": (paths.theta(mass, seed), "make optimize"),
+        "closed_loop": (paths.theta(mass, seed, closed_loop=True, policy="conditioned"),
+                        "make train-conditioned, then make optimize ARGS=\"design.closed_loop.enabled=true "
+                        "design.closed_loop.policy=conditioned\""),
+        "codesign_loop": (paths.codesign_loop / "theta.json", "make codesign-loop"),
+    }
+    if method not in files:
+        raise MissingDesignError(f"codesign.methods entry {method!r} is unknown; valid: {', '.join(METHODS)}")
+    return files[method]
+
+
+def _optimisation_cost(paths: RunPaths, method: str, design_file: Path) -> dict[str, Any]:
+    """Evaluations and wall time the method's optimisation cost (BO, and the policies it trained)."""
+    def bo(history: Path) -> tuple[int, float]:
+        recs = [json.loads(line) for line in history.read_text().splitlines() if line.strip()]
+        # initial designs have no fit or acquisition time (None)
+        times = ("eval_time_s", "fit_time_s", "acq_time_s")
+        return len(recs), float(sum(r.get(k) or 0.0 for r in recs for k in times))
+
+    def trained(d: Path) -> float:
+        s = d / "summary.json"
+        return float(json.loads(s.read_text()).get("wall_time_s", 0.0)) if s.is_file() else 0.0
+
+    if method == "codesign_loop":
+        rounds = sorted(paths.codesign_loop.glob("round_*"))
+        n, wall = 0, 0.0
+        for rd in rounds:
+            if (rd / "design" / "history.jsonl").is_file():
+                k, w = bo(rd / "design" / "history.jsonl")
+                n, wall = n + k, wall + w
+        return {"evaluations": n, "wall_s": wall, "training_wall_s": sum(trained(rd / "policy") for rd in rounds),
+                "rounds": len(rounds)}
+    n, wall = bo(design_file.parent / "history.jsonl")
+    training = trained(paths.conditioned) if method == "closed_loop" else 0.0
+    return {"evaluations": n, "wall_s": wall, "training_wall_s": training}
+
+
+def fine_tune(cfg: DictConfig, design_file: Path, seed: int, stage: str) -> Path:
+    """Fine-tune the trained policy with a design by the retraining recipe; returns the run directory."""
+    c = copy.deepcopy(cfg)
+    with open_dict(c):
+        c.retrain.theta_file = str(design_file.resolve())
+        c.retrain.fine_tune = True
+    run_training(variant_config(c, "pea", seed), stage=stage)
+    return RunPaths.of(cfg).stage_dir(stage)
+
+
+def _closed_loop_j(cfg: DictConfig, run_dir: Path, theta: np.ndarray, mass: float) -> dict[str, float]:
+    cl = cfg.design.closed_loop
+    objective: ObjectiveConfig = OmegaConf.to_object(cfg.design.objective)
+    part = closed_loop_check(load_train_config(run_dir), resolve_checkpoint("", run_dir, "codesign"),
+                             {"design": theta}, objective, mass, robots=int(cl.robots),
+                             duration_s=float(cl.duration_s), settle_s=float(cl.settle_s),
+                             command=tuple(cfg.rollout.command), torque_limit=recording_torque_limit(cfg),
+                             fall_penalty=float(cl.fall_penalty))
+    return part["design"]
+
+
+def _summary(values: list[float | None]) -> dict[str, Any]:
+    mean, ci, n = mean_ci95(np.array([np.nan if v is None else v for v in values], dtype=float))
+    return {"mean": mean, "ci95": ci, "seeds": n, "per_seed": values}
+
+
+def compare_methods(cfg: DictConfig) -> dict[str, Any]:
+    paths = RunPaths.of(cfg)
+    cc = cfg.codesign
+    set_torch_threads(int(cfg.train.torch_threads))
+    mass = float(cfg.retrain.design_mass)
+    vc = copy.deepcopy(cfg.velocity)
+    with open_dict(vc):
+        vc.masses = sorted({0.0, mass})
+        vc.envelope_off_masses = []
+    out_root = paths.root / "codesign"
+    methods: dict[str, Any] = {}
+    for method in cc.methods:
+        design_file, make = method_design(paths, method, mass, int(cfg.seed))
+        if not design_file.is_file():
+            raise MissingDesignError(f"codesign method {method!r} needs {design_file}; run {make} first, or "
+                                     f"leave it out of codesign.methods")
+        theta = read_theta_file(design_file)
+        seeds: dict[str, Any] = {}
+        for seed in cc.eval_seeds:
+            name = f"{method}_s{int(seed)}"
+            print(f"[codesign] {name}: fine-tune with {design_file}")
+            d = fine_tune(cfg, design_file, int(seed), f"codesign/{name}")
+            seeds[name] = {
+                "closed_loop": _closed_loop_j(cfg, d, theta, mass),
+                "payload_capacity_kg": policy_payload(d, cfg.payload, int(cfg.train.torch_threads))["capacity_kg"],
+                "max_velocity": {k: v["max_velocity"] for k, v in
+                                 velocity_sweep(d, vc, int(cfg.train.torch_threads))["masses"].items()},
+            }
+        methods[method] = {
+            "theta": theta_to_dict(theta), "design_file": str(design_file),
+            **_optimisation_cost(paths, method, design_file),
+            "closed_loop_J": _summary([s["closed_loop"]["cost"] for s in seeds.values()]),
+            "fall_rate": _summary([s["closed_loop"]["fall_rate"] for s in seeds.values()]),
+            "payload_capacity_kg": _summary([s["payload_capacity_kg"] for s in seeds.values()]),
+            "max_velocity": {m: _summary([s["max_velocity"][m] for s in seeds.values()]) for m in
+                             next(iter(seeds.values()))["max_velocity"]},
+            "per_seed": seeds,
+        }
+    result: dict[str, Any] = {"design_mass": mass, "eval_seeds": list(cc.eval_seeds), "methods": methods}
+    if int(cc.prediction_designs) > 0:
+        result["conditioned_policy_prediction"] = prediction_quality(cfg, mass, int(cc.prediction_designs),
+                                                                     int(cc.eval_seeds[0]), out_root)
+    result["figure"] = str(plot_compare(result, out_root / "compare.png"))
+    write_json(out_root / "compare.json", result)
+    for method, m in methods.items():
+        j = m["closed_loop_J"]
+        print(f"[codesign] {method}: closed-loop J {j['mean']:.3f} ± {j['ci95']:.3f} over {j['seeds']} seeds, "
+              f"{m['evaluations']} evaluations, {m['wall_s']:.0f} s of BO")
+    return result
+
+
+def prediction_quality(cfg: DictConfig, mass: float, count: int, seed: int, out_root: Path) -> dict[str, Any]:
+    """Spearman rank correlation of the conditioned policy's J and the fine-tuned J over ``count`` designs of the
+    conditioned closed-loop BO's history (in the order evaluated: the Latin hypercube first)."""
+    from scipy.stats import spearmanr
+
+    paths = RunPaths.of(cfg)
+    history = paths.design_run(mass, int(cfg.seed), closed_loop=True, policy="conditioned") / "history.jsonl"
+    if not history.is_file():
+        raise MissingDesignError(f"codesign.prediction_designs needs the conditioned closed-loop BO history "
+                                 f"{history}; run it first or set codesign.prediction_designs=0")
+    recs = [json.loads(line) for line in history.read_text().splitlines() if line.strip()][:count]
+    rows = []
+    for i, rec in enumerate(recs):
+        design_file = out_root / "prediction" / f"design_{i}.json"
+        design_file.parent.mkdir(parents=True, exist_ok=True)
+        theta = np.asarray(rec["theta"], dtype=np.float64)
+        design_file.write_text(json.dumps(theta_to_dict(theta), indent=2))
+        d = fine_tune(cfg, design_file, seed, f"codesign/prediction/design_{i}")
+        rows.append({"theta": theta.tolist(), "conditioned_J": float(rec["cost"]),
+                     "fine_tuned_J": float(_closed_loop_j(cfg, d, theta, mass)["cost"])})
+    rho = spearmanr([r["conditioned_J"] for r in rows], [r["fine_tuned_J"] for r in rows]).statistic \
+        if len(rows) >= 3 else float("nan")
+    return {"spearman": float(rho), "designs": len(rows), "rows": rows}
+
+
+def plot_compare(result: dict[str, Any], path: Path) -> Path:
+    """Closed-loop J per method (mean ± 95 % CI, seeds as dots) and the conditioned policy's predictions."""
+    from legged_design.analysis.plots import plt, save_figure  # sets the headless backend first
+
+    pred = result.get("conditioned_policy_prediction")
+    fig, axes = plt.subplots(1, 2 if pred else 1, figsize=(10 if pred else 5, 4), squeeze=False)
+    ax = axes[0][0]
+    for i, m in enumerate(result["methods"].values()):
+        j = m["closed_loop_J"]
+        ax.bar(i, j["mean"], yerr=np.nan_to_num(j["ci95"]), color="tab:green", alpha=0.6, capsize=4)
+        ax.plot([i] * len(j["per_seed"]), j["per_seed"], "k.")
+    ax.set_xticks(range(len(result["methods"])), list(result["methods"]))
+    ax.set_ylabel("closed-loop J after fine-tuning")
+    ax.set_title(f"+{result['design_mass']:g} kg, held-out seeds {result['eval_seeds']}", fontsize=9)
+    if pred:
+        ax = axes[0][1]
+        ax.plot([r["conditioned_J"] for r in pred["rows"]], [r["fine_tuned_J"] for r in pred["rows"]], "o")
+        ax.set_xlabel("J with the conditioned policy")
+        ax.set_ylabel("J after fine-tuning with the design")
+        ax.set_title(f"prediction: Spearman {pred['spearman']:.2f} over {pred['designs']} designs", fontsize=9)
+        ax.grid(alpha=0.3)
+    return save_figure(fig, path)
+
+
+@stage_main
+def main(cfg: DictConfig) -> None:
+    """Compare replay BO, closed-loop BO on the conditioned policy and the co-design loop:
+    ``python -m legged_design.stages.codesign``."""
+    compare_methods(cfg)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,41 @@
+"""The method comparison: each design fine-tuned on held-out seeds and measured in closed loop, with payload and
+velocity, in the issue's compare.json format."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from legged_design.errors import InputError
+from legged_design.stages.codesign import compare_methods
+from legged_design.stages.optimize import run_optimize
+from legged_design.stages.rollout import record_rollouts
+from legged_design.stages.train import run_training
+
+
+@pytest.mark.slow
+def test_compare_fine_tunes_each_design_on_held_out_seeds(make_cfg):
+    base = ("rollout.masses=[3.0]", "design.masses=[3.0]", "retrain.design_mass=3.0", "design.bo.model=gp",
+            "design.bo.budget=5", "design.bo.num_initial=4", "design.closed_loop.robots=2",
+            "design.closed_loop.duration_s=0.3", "design.closed_loop.settle_s=0.1", "codesign.eval_seeds=[7,8]",
+            "codesign.prediction_designs=0")
+    cfg = make_cfg(*base, "codesign.methods=[replay,closed_loop]")
+    run_training(cfg)
+    record_rollouts(cfg)
+    run_optimize(cfg)
+    with pytest.raises(InputError, match="needs .*mass_3_closed_loop_conditioned/theta.json; run make train-cond"):
+        compare_methods(cfg)
+    result = compare_methods(make_cfg(*base, "codesign.methods=[replay]"))
+    doc = json.loads((Path(cfg.run_dir) / "codesign" / "compare.json").read_text())
+    replay = doc["methods"]["replay"]
+    assert doc["design_mass"] == 3.0 and replay["evaluations"] == 5 and replay["wall_s"] > 0
+    assert len(replay["closed_loop_J"]["per_seed"]) == 2 and replay["closed_loop_J"]["mean"] > 0
+    assert set(replay["per_seed"]) == {"replay_s7", "replay_s8"}  # the held-out seeds, not the training seed
+    for name in replay["per_seed"]:
+        saved = json.loads((Path(cfg.run_dir) / "codesign" / name / "config.yaml").parent.joinpath(
+            "summary.json").read_text())
+        assert saved["iterations"] >= 1
+    assert set(replay["max_velocity"]) == {"0.0", "3.0"}
+    assert result["figure"].endswith("compare.png") and Path(result["figure"]).is_file()
