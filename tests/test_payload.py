@@ -45,6 +45,13 @@ def test_payload_stage_reports_each_variant_with_seeds_and_commands(make_cfg, tm
             assert run["commands"][command]["capacity_kg"] == expected
             assert v["per_command"][command]["fall_rate_at_0kg"]["per_seed"] == [curve[0]["fall_rate"]]
     assert (tmp_path / "run" / "eval" / "payload.png").stat().st_size > 1000
+    # a rerun reuses each policy's sweep while checkpoint and protocol match, and sweeps again when not
+    cache = tmp_path / "run" / "retrain" / "pea_s0" / "payload_sweep.json"
+    stamp = cache.stat().st_mtime_ns
+    assert evaluate_payload(cfg)["runs"]["pea_s0"] == result["runs"]["pea_s0"]
+    assert cache.stat().st_mtime_ns == stamp
+    evaluate_payload(make_cfg(f"retrain.theta_file={theta}", "retrain.design_mass=0.5", "payload.num_envs=3"))
+    assert cache.stat().st_mtime_ns != stamp
 
 
 def test_paired_log_ratio_pairs_seeds_and_leaves_out_zeros():

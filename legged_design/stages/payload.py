@@ -10,6 +10,8 @@ Writes ``<run_dir>/eval/payload.json`` and ``payload.png``.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from pathlib import Path
 from typing import Any
 
@@ -32,9 +34,24 @@ def _summary(values: list[float | None]) -> dict[str, Any]:
 
 
 def policy_payload(train_dir: Path, pc: Any, torch_threads: int = 0) -> dict[str, Any]:
-    """The payload sweep of the policy trained in ``train_dir`` (its own saved configuration)."""
+    """The payload sweep of the policy trained in ``train_dir`` (its own saved configuration).
+
+    The result is kept in ``<train_dir>/payload_sweep.json`` with the checkpoint's SHA-256 and the protocol, and
+    reused while both match: a killed stage, or one rerun with more seeds, sweeps only what is new.
+    """
     cfg = OmegaConf.load(train_dir / "config.yaml")
     checkpoint = resolve_checkpoint("", train_dir, "retrain")
+    protocol = OmegaConf.to_container(pc, resolve=True) if not isinstance(pc, dict) else dict(pc)
+    key = {"checkpoint_sha256": hashlib.sha256(Path(checkpoint).read_bytes()).hexdigest(), "protocol": protocol}
+    cache = train_dir / "payload_sweep.json"
+    if cache.is_file():
+        try:
+            saved = json.loads(cache.read_text())
+            if saved.get("key") == key:
+                print(f"[payload] {train_dir}: reusing {cache.name} (same checkpoint and protocol)")
+                return saved["result"]
+        except (json.JSONDecodeError, KeyError):
+            pass
     set_torch_threads(torch_threads)
     unknown = sorted(set(pc.commands) - set(COMMANDS))
     if unknown or not set(pc.required) <= set(pc.commands):
@@ -48,6 +65,7 @@ def policy_payload(train_dir: Path, pc: Any, torch_threads: int = 0) -> dict[str
     result = payload_sweep(env, policy, commands, masses, n, pc.duration_s, pc.settle_s, pc.max_fall_rate,
                            list(pc.required))
     result["checkpoint"] = str(checkpoint)
+    write_json(cache, {"key": key, "result": result})
     return result
 
 
