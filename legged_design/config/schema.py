@@ -332,6 +332,10 @@ class RetrainConfig:
     """Ceiling of the forward-velocity curriculum [m/s]."""
     fine_tune: bool = False
     """Start from the trained baseline policy (``train/``) instead of from scratch."""
+    mass_below_fraction: float = 0.25
+    """Per-robot mass levels: share of the retraining episodes drawn below the robot's band
+    (``env.domain_rand.added_mass_below_fraction``), so that policies pushed to heavy payloads keep the light
+    ones (docs/RESULTS.md, payload training)."""
 
 
 @dataclass

@@ -92,6 +92,10 @@ def evaluate_payload(cfg: DictConfig) -> dict[str, Any]:
         # seed s of PEA against seed s of the baseline (same seed, same budget)
         result["pea_over_baseline"] = paired_log_ratio(variants["pea"]["capacity_kg"]["per_seed"],
                                                        variants["baseline"]["capacity_kg"]["per_seed"])
+        result["pea_over_baseline_per_command"] = {
+            c: paired_log_ratio(variants["pea"]["per_command"][c]["capacity_kg"]["per_seed"],
+                                variants["baseline"]["per_command"][c]["capacity_kg"]["per_seed"])
+            for c in pc.commands}
     result["figure"] = str(plot_payload(runs, list(pc.commands), float(pc.max_fall_rate), paths.eval / "payload.png"))
     write_json(paths.eval / "payload.json", result)
     for variant, v in variants.items():

@@ -56,9 +56,11 @@ def variant_config(cfg: DictConfig, variant: str, seed: int) -> DictConfig:
         top = max(float(r.design_mass), float(dr.added_mass_range[1]))
         dr.added_mass_range = [0.0, top]
         dr.added_mass_curriculum = top > 0
-        if r.fine_tune and dr.added_mass_curriculum_mode == "per_robot":
-            # a policy that already walks sorts its robots over the levels within an episode or two
-            dr.added_mass_init_max = top
+        if dr.added_mass_curriculum_mode == "per_robot":
+            dr.added_mass_below_fraction = float(r.mass_below_fraction)
+            if r.fine_tune:
+                # a policy that already walks sorts its robots over the levels within an episode or two
+                dr.added_mass_init_max = top
         c.train.max_iterations = int(r.max_iterations)
         if r.fine_tune:
             train_dir = RunPaths.of(cfg).train
