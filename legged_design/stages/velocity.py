@@ -17,6 +17,7 @@ Writes ``<run_dir>/eval/velocity.json`` and ``<run_dir>/eval/velocity.png``.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 from typing import Any
@@ -68,6 +69,18 @@ def velocity_sweep(train_dir: Path, vc: Any, torch_threads: int = 0) -> dict[str
     ``velocity.envelope_off_masses``, again at those masses with the motor's torque-speed envelope switched off."""
     cfg = OmegaConf.load(train_dir / "config.yaml")
     checkpoint = resolve_checkpoint("", train_dir, "retrain")
+    # kept with the policy and reused while checkpoint and protocol match (a rerun with more seeds sweeps the new)
+    protocol = OmegaConf.to_container(vc, resolve=True) if not isinstance(vc, dict) else dict(vc)
+    key = {"checkpoint_sha256": hashlib.sha256(Path(checkpoint).read_bytes()).hexdigest(), "protocol": protocol}
+    cache = train_dir / "velocity_sweep.json"
+    if cache.is_file():
+        try:
+            saved = json.loads(cache.read_text())
+            if saved.get("key") == key:
+                print(f"[velocity] {train_dir}: reusing {cache.name} (same checkpoint and protocol)")
+                return saved["result"]
+        except (json.JSONDecodeError, KeyError):
+            pass
     set_torch_threads(torch_threads)
     commands = np.round(np.arange(vc.v_min, vc.v_max + 1e-9, vc.v_step), 6)
     n = int(vc.num_envs)
@@ -85,6 +98,7 @@ def velocity_sweep(train_dir: Path, vc: Any, torch_threads: int = 0) -> dict[str
     curriculum = train_dir / "curriculum.json"
     if curriculum.is_file():
         result["curriculum_max_lin_vel_x"] = json.loads(curriculum.read_text())["lin_vel_x"][1]
+    write_json(cache, {"key": key, "result": result})
     return result
 
 
