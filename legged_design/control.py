@@ -27,6 +27,7 @@ How the laws run in MuJoCo, at every physics substep:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -144,6 +145,16 @@ def make_control_law(
         torque_limit=np.full(len(joint_names), float(torque_limit)),
         default_joint_pos=np.asarray(default_joint_pos, dtype=np.float64),
     )
+
+
+def spring_motor_law(control_cfg: Any, purpose: str) -> str:
+    """The motor law a spring (control type S) runs on for ``purpose``: the configured T or P law, or the
+    ``spring_base`` of a configuration that is already S. A spring on top of V or another law is refused."""
+    law = str(control_cfg.type) if str(control_cfg.type) != "S" else str(control_cfg.spring_base)
+    if law not in ("T", "P"):
+        raise ControlError(f"{purpose} needs a T or P motor law, the configuration has control.type="
+                           f"{control_cfg.type}; set control=P or control=T")
+    return law
 
 
 def spring_torque(q: np.ndarray, stiffness: np.ndarray, rest_angle: np.ndarray) -> np.ndarray:

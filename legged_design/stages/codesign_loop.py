@@ -30,6 +30,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from legged_design.analysis.evaluation import eval_config, run_policy, tracking_summary
 from legged_design.config.design import DesignConfig, validate_design_config
 from legged_design.config.schema import recording_torque_limit
+from legged_design.control import spring_motor_law
 from legged_design.design.params import DesignBounds, theta_to_dict
 from legged_design.design.rollout_file import RolloutFormatError, load_rollout, save_rollout
 from legged_design.envs.legged_env import LeggedEnv
@@ -49,10 +50,7 @@ def design_move(bounds: DesignBounds, theta_a: np.ndarray, theta_b: np.ndarray) 
 
 
 def _fine_tune_config(cfg: DictConfig, design_file: Path, mass: float, init: Path, iterations: int) -> DictConfig:
-    base_law = str(cfg.control.type) if str(cfg.control.type) != "S" else str(cfg.control.spring_base)
-    if base_law not in ("T", "P"):
-        raise ConfigError(f"the co-design loop needs a T or P motor law, the configuration has "
-                          f"control.type={cfg.control.type}; set control=P or control=T")
+    base_law = spring_motor_law(cfg.control, "the co-design loop")
     c = copy.deepcopy(cfg)
     with open_dict(c):
         c.control.type = "S"

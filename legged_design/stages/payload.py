@@ -10,8 +10,6 @@ Writes ``<run_dir>/eval/payload.json`` and ``payload.png``.
 
 from __future__ import annotations
 
-import hashlib
-import json
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +23,7 @@ from legged_design.envs.legged_env import LeggedEnv
 from legged_design.errors import ConfigError
 from legged_design.paths import RunPaths
 from legged_design.rl import load_policy, resolve_checkpoint
-from legged_design.stages.common import set_torch_threads, stage_main, write_json
+from legged_design.stages.common import cached_sweep, set_torch_threads, stage_main, write_json
 
 
 def _summary(values: list[float | None]) -> dict[str, Any]:
@@ -39,19 +37,13 @@ def policy_payload(train_dir: Path, pc: Any, torch_threads: int = 0) -> dict[str
     The result is kept in ``<train_dir>/payload_sweep.json`` with the checkpoint's SHA-256 and the protocol, and
     reused while both match: a killed stage, or one rerun with more seeds, sweeps only what is new.
     """
-    cfg = OmegaConf.load(train_dir / "config.yaml")
     checkpoint = resolve_checkpoint("", train_dir, "retrain")
-    protocol = OmegaConf.to_container(pc, resolve=True) if not isinstance(pc, dict) else dict(pc)
-    key = {"checkpoint_sha256": hashlib.sha256(Path(checkpoint).read_bytes()).hexdigest(), "protocol": protocol}
-    cache = train_dir / "payload_sweep.json"
-    if cache.is_file():
-        try:
-            saved = json.loads(cache.read_text())
-            if saved.get("key") == key:
-                print(f"[payload] {train_dir}: reusing {cache.name} (same checkpoint and protocol)")
-                return saved["result"]
-        except (json.JSONDecodeError, KeyError):
-            pass
+    return cached_sweep(train_dir, checkpoint, pc, "payload_sweep.json",
+                        lambda: _payload_sweep(train_dir, checkpoint, pc, torch_threads))
+
+
+def _payload_sweep(train_dir: Path, checkpoint: Path, pc: Any, torch_threads: int) -> dict[str, Any]:
+    cfg = OmegaConf.load(train_dir / "config.yaml")
     set_torch_threads(torch_threads)
     unknown = sorted(set(pc.commands) - set(COMMANDS))
     if unknown or not set(pc.required) <= set(pc.commands):
@@ -65,7 +57,6 @@ def policy_payload(train_dir: Path, pc: Any, torch_threads: int = 0) -> dict[str
     result = payload_sweep(env, policy, commands, masses, n, pc.duration_s, pc.settle_s, pc.max_fall_rate,
                            list(pc.required))
     result["checkpoint"] = str(checkpoint)
-    write_json(cache, {"key": key, "result": result})
     return result
 
 

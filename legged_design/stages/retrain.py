@@ -20,6 +20,7 @@ from typing import Any
 
 from omegaconf import DictConfig, open_dict
 
+from legged_design.control import spring_motor_law
 from legged_design.envs.springs import spring_from_theta_file
 from legged_design.errors import ConfigError
 from legged_design.paths import RunPaths, retrain_theta_file
@@ -33,12 +34,7 @@ def variant_config(cfg: DictConfig, variant: str, seed: int) -> DictConfig:
     """The training configuration of one retraining run."""
     if variant not in ("pea", "baseline"):
         raise ConfigError(f"retrain.variants entry {variant!r} must be 'pea' or 'baseline'")
-    base_law = str(cfg.control.type)
-    if base_law == "S":
-        base_law = str(cfg.control.spring_base)
-    if base_law not in ("T", "P"):
-        raise ConfigError(f"retraining needs a T or P base law, the configuration has control.type={base_law}; "
-                          "set control=P or control=T")
+    base_law = spring_motor_law(cfg.control, "retraining")
     c = copy.deepcopy(cfg)
     r = cfg.retrain
     with open_dict(c):

@@ -16,7 +16,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from legged_design.config.schema import ObsTermConfig
-from legged_design.errors import ConfigError
+from legged_design.control import spring_motor_law
 from legged_design.paths import RunPaths
 from legged_design.stages.common import stage_main
 from legged_design.stages.train import run_training
@@ -27,10 +27,7 @@ DESIGN_TERM = ObsTermConfig(scale=1.0, noise=0.0)
 
 def conditioned_config(cfg: DictConfig) -> DictConfig:
     """The training configuration of the design-conditioned policy."""
-    base_law = str(cfg.control.type) if str(cfg.control.type) != "S" else str(cfg.control.spring_base)
-    if base_law not in ("T", "P"):
-        raise ConfigError(f"a design-conditioned policy needs a T or P motor law, the configuration has "
-                          f"control.type={cfg.control.type}; set control=P or control=T")
+    base_law = spring_motor_law(cfg.control, "a design-conditioned policy")
     c = copy.deepcopy(cfg)
     with open_dict(c):
         c.control.type = "S"

@@ -17,7 +17,6 @@ Writes ``<run_dir>/eval/velocity.json`` and ``<run_dir>/eval/velocity.png``.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 from typing import Any
@@ -30,7 +29,7 @@ from legged_design.analysis.stats import mean_ci95, paired_log_ratio
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.paths import RunPaths
 from legged_design.rl import load_policy, resolve_checkpoint
-from legged_design.stages.common import set_torch_threads, stage_main, write_json
+from legged_design.stages.common import cached_sweep, set_torch_threads, stage_main, write_json
 
 PAPER = {"baseline_m_s": 2.5083, "pea_m_s": 2.9876, "gain_percent": 19.11}
 
@@ -67,20 +66,14 @@ def _sweep(env: LeggedEnv, policy: Any, commands: np.ndarray, n: int, mass: floa
 def velocity_sweep(train_dir: Path, vc: Any, torch_threads: int = 0) -> dict[str, Any]:
     """Sweep forward commands for the policy trained in ``train_dir`` (its own saved configuration); with
     ``velocity.envelope_off_masses``, again at those masses with the motor's torque-speed envelope switched off."""
-    cfg = OmegaConf.load(train_dir / "config.yaml")
     checkpoint = resolve_checkpoint("", train_dir, "retrain")
     # kept with the policy and reused while checkpoint and protocol match (a rerun with more seeds sweeps the new)
-    protocol = OmegaConf.to_container(vc, resolve=True) if not isinstance(vc, dict) else dict(vc)
-    key = {"checkpoint_sha256": hashlib.sha256(Path(checkpoint).read_bytes()).hexdigest(), "protocol": protocol}
-    cache = train_dir / "velocity_sweep.json"
-    if cache.is_file():
-        try:
-            saved = json.loads(cache.read_text())
-            if saved.get("key") == key:
-                print(f"[velocity] {train_dir}: reusing {cache.name} (same checkpoint and protocol)")
-                return saved["result"]
-        except (json.JSONDecodeError, KeyError):
-            pass
+    return cached_sweep(train_dir, checkpoint, vc, "velocity_sweep.json",
+                        lambda: _velocity_sweep(train_dir, checkpoint, vc, torch_threads))
+
+
+def _velocity_sweep(train_dir: Path, checkpoint: Path, vc: Any, torch_threads: int) -> dict[str, Any]:
+    cfg = OmegaConf.load(train_dir / "config.yaml")
     set_torch_threads(torch_threads)
     commands = np.round(np.arange(vc.v_min, vc.v_max + 1e-9, vc.v_step), 6)
     n = int(vc.num_envs)
@@ -98,7 +91,6 @@ def velocity_sweep(train_dir: Path, vc: Any, torch_threads: int = 0) -> dict[str
     curriculum = train_dir / "curriculum.json"
     if curriculum.is_file():
         result["curriculum_max_lin_vel_x"] = json.loads(curriculum.read_text())["lin_vel_x"][1]
-    write_json(cache, {"key": key, "result": result})
     return result
 
 
