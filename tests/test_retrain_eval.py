@@ -80,11 +80,13 @@ def test_retrain_variants_change_only_the_spring_the_seed_and_the_recipe(make_cf
     else differs from the configuration they derive from, which stays untouched."""
     path = write_theta(tmp_path)
     cfg = make_cfg(f"control={law}", f"retrain.theta_file={path}", "retrain.design_mass=1.5",
-                   "retrain.max_iterations=7", "retrain.max_lin_vel_x=2.5")
+                   "retrain.max_iterations=7", "retrain.max_lin_vel_x=2.5",
+                   "env.domain_rand.added_mass_range=[0,0]", "env.domain_rand.added_mass_curriculum=false")
     before = _leaves(cfg)
     assert before["env.domain_rand.added_mass_range"] == [0.0, 0.0] and before["control.type"] == law
     recipe = {"env.commands.curriculum": True, "env.commands.max_lin_vel_x": 2.5,
               "env.domain_rand.added_mass_range": [0.0, 1.5], "env.domain_rand.added_mass_curriculum": True,
+              "env.domain_rand.added_mass_below_fraction": 0.25,
               "train.max_iterations": 7, "control.spring_base": law}
     for seed in (0, 5):
         for variant, own in (("pea", {"control.type": "S", "control.spring.theta_file": str(path)}),

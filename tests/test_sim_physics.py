@@ -40,7 +40,8 @@ def test_stand_with_pd_at_the_standing_pose(make_cfg):
     """
     cfg = make_cfg("control=P", "control.kp={HAA: 20.0, HFE: 20.0, KFE: 20.0}",
                    "control.kd={HAA: 0.5, HFE: 0.5, KFE: 0.5}", "env.num_envs=8", "env.init.joint_pos_noise=0.0",
-                   "env.init.base_lin_vel=0.0", "env.init.base_ang_vel=0.0", "env.domain_rand.push_robots=false")
+                   "env.init.base_lin_vel=0.0", "env.init.base_ang_vel=0.0", "env.domain_rand.push_robots=false",
+                   "env.domain_rand.added_mass_range=[0,0]")  # the robot's own mass
     env = LeggedEnv(cfg)
     harness = env.sim.batch.bind("qfrc_applied")
     v = env.base_qvel
