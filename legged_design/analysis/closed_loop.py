@@ -21,20 +21,23 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from legged_design.analysis.evaluation import eval_config, run_policy
 from legged_design.config.design import ObjectiveConfig
+from legged_design.control import spring_motor_law
 from legged_design.design.objective import reference_cost
 from legged_design.design.rollout_file import Rollout
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.rl import load_policy
 
 
-def spring_config(cfg: DictConfig) -> DictConfig:
-    """The training configuration with control type S on top of its own motor law (T or P)."""
+def spring_config(cfg: DictConfig, purpose: str = "a closed-loop design evaluation",
+                  theta_file: str | Path = "") -> DictConfig:
+    """A copy of ``cfg`` with control type S on top of its own motor law (T or P) and the spring of
+    ``theta_file`` (empty: none configured, the caller sets or draws the designs)."""
+    base = spring_motor_law(cfg.control, purpose)
     c = copy.deepcopy(cfg)
-    base = str(cfg.control.type) if str(cfg.control.type) != "S" else str(cfg.control.spring_base)
     with open_dict(c):
         c.control.type = "S"
         c.control.spring_base = base
-        c.control.spring.theta_file = ""
+        c.control.spring.theta_file = str(Path(theta_file).resolve()) if theta_file else ""
     return c
 
 

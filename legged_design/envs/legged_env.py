@@ -564,17 +564,20 @@ class LeggedEnv(VecEnv):
         rest_angle = np.broadcast_to(np.asarray(rest_angle, dtype=np.float64), stiffness.shape)
         for row_k, row_q in zip(stiffness, rest_angle, strict=True):
             check_spring(row_k, row_q, self.robot.joint_names)
+        self._write_spring(stiffness, rest_angle, ids)
+
+    def _write_spring(self, stiffness: np.ndarray, rest_angle: np.ndarray, ids: np.ndarray | None) -> None:
+        """The simulation's joint springs and the observed copies, unchecked."""
         sel = slice(None) if ids is None else ids
         self.sim.set_joint_springs(self.joint_ids, stiffness, rest_angle, ids)
         self.spring_stiffness[sel] = torch.as_tensor(stiffness, dtype=torch.float32)
         self.spring_rest_angle[sel] = torch.as_tensor(rest_angle, dtype=torch.float32)
 
     def _set_design(self, ids: np.ndarray, theta: np.ndarray) -> None:
+        # designs come from the box (sampler) or were checked by set_fixed_design: no per-row check on resets
         k, q0 = theta_to_joint(np.asarray(theta, dtype=np.float64))
         self.design_theta[ids] = theta
-        self.sim.set_joint_springs(self.joint_ids, k, q0, ids)
-        self.spring_stiffness[ids] = torch.as_tensor(k, dtype=torch.float32)
-        self.spring_rest_angle[ids] = torch.as_tensor(q0, dtype=torch.float32)
+        self._write_spring(k, q0, ids)
 
     def set_fixed_design(self, theta: np.ndarray | None) -> None:
         """Run every robot with a given group design from its next reset on: one ``(6,)`` for all, or one row per
@@ -589,6 +592,8 @@ class LeggedEnv(VecEnv):
         if t.shape != (self.num_envs, NUM_PARAMS):
             raise ValueError(f"fixed designs must be ({NUM_PARAMS},) or ({self.num_envs}, {NUM_PARAMS}), "
                              f"got {np.shape(theta)}")
+        for row_k, row_q in zip(*theta_to_joint(t), strict=True):
+            check_spring(row_k, row_q, self.robot.joint_names)
         self.fixed_design = t.copy()
 
     def set_spring_from_config(self, spring_cfg: Any) -> None:

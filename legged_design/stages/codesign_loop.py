@@ -27,10 +27,10 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from legged_design.analysis.closed_loop import spring_config
 from legged_design.analysis.evaluation import eval_config, run_policy, tracking_summary
 from legged_design.config.design import DesignConfig, validate_design_config
 from legged_design.config.schema import recording_torque_limit
-from legged_design.control import spring_motor_law
 from legged_design.design.params import DesignBounds, theta_to_dict
 from legged_design.design.rollout_file import RolloutFormatError, load_rollout, save_rollout
 from legged_design.envs.legged_env import LeggedEnv
@@ -50,12 +50,8 @@ def design_move(bounds: DesignBounds, theta_a: np.ndarray, theta_b: np.ndarray) 
 
 
 def _fine_tune_config(cfg: DictConfig, design_file: Path, mass: float, init: Path, iterations: int) -> DictConfig:
-    base_law = spring_motor_law(cfg.control, "the co-design loop")
-    c = copy.deepcopy(cfg)
+    c = spring_config(cfg, "the co-design loop", design_file)
     with open_dict(c):
-        c.control.type = "S"
-        c.control.spring_base = base_law
-        c.control.spring.theta_file = str(design_file.resolve())
         c.env.domain_rand.added_mass_range = [mass, mass]
         c.env.domain_rand.added_mass_curriculum = False
         c.train.max_iterations = int(iterations)

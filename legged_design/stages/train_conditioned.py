@@ -10,13 +10,12 @@ closed-loop BO can then ask this one policy how any design of the box performs
 
 from __future__ import annotations
 
-import copy
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from legged_design.analysis.closed_loop import spring_config
 from legged_design.config.schema import ObsTermConfig
-from legged_design.control import spring_motor_law
 from legged_design.paths import RunPaths
 from legged_design.stages.common import stage_main
 from legged_design.stages.train import run_training
@@ -27,12 +26,8 @@ DESIGN_TERM = ObsTermConfig(scale=1.0, noise=0.0)
 
 def conditioned_config(cfg: DictConfig) -> DictConfig:
     """The training configuration of the design-conditioned policy."""
-    base_law = spring_motor_law(cfg.control, "a design-conditioned policy")
-    c = copy.deepcopy(cfg)
+    c = spring_config(cfg, "a design-conditioned policy")  # no spring file: the design comes from the draws
     with open_dict(c):
-        c.control.type = "S"
-        c.control.spring_base = base_law
-        c.control.spring.theta_file = ""  # the design comes from the draws
         c.env.design_rand.enabled = True
         obs = c.env.observations
         if "spring" not in obs.policy:
