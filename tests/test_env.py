@@ -255,6 +255,29 @@ def test_curricula_advance_on_the_running_interval_when_tracking_is_good(make_cf
     assert env.added_mass_hi == pytest.approx(0.25 if widens else 0.0)
 
 
+def test_the_forward_range_widens_on_the_robots_asked_for_its_top_not_on_the_mean(make_cfg):
+    """Seven robots tracking a zero command keep the population mean high; the one asked for the top of the
+    range cannot follow 1 m/s from rest, so the range holds (the population mean alone would widen it)."""
+    env = LeggedEnv(make_cfg(
+        "env.num_envs=8", "env.curriculum_interval=5", "env.commands.curriculum=true",
+        "env.commands.ranges.lin_vel_x=[0,1]", "env.init.base_lin_vel=0", "env.init.base_ang_vel=0",
+        "env.init.joint_pos_noise=0", "env.domain_rand.push_robots=false",
+    ))
+    command = torch.zeros(8, 3)
+    command[7, 0] = 1.0
+    env.set_fixed_command(command)
+    env.reset_all()
+    zeros = torch.zeros(env.num_envs, env.num_actions)
+    for _ in range(4):
+        env.step(zeros)
+    stats = env.curriculum_statistics()
+    max_tracking = env.reward_manager.scales["tracking_lin_vel"] / env.dt
+    threshold = env.env_cfg.commands.curriculum_threshold * max_tracking
+    assert stats["top_steps"] == 4 and stats["tracking"] > threshold > stats["top_tracking"]
+    env.step(zeros)
+    assert env.commands_gen.lin_vel_x[1] == pytest.approx(1.0)
+
+
 @pytest.mark.parametrize("fraction", [0.0, 0.5])
 def test_a_widened_forward_range_keeps_a_fraction_of_commands_in_the_initial_range(make_cfg, fraction):
     env = LeggedEnv(make_cfg("env.num_envs=4000", "env.commands.ranges.lin_vel_x=[0,1]",

@@ -64,6 +64,7 @@ def test_the_env_judges_each_robot_on_its_own_episode(make_cfg):
     scale = manager.scales["tracking_lin_vel"]
     env.episode_length_buf[:] = 10
     manager.episode_sums["tracking_lin_vel"][:] = torch.tensor([10 * scale, 10 * scale, 0.0, 0.0])
+    manager.episode_sums["tracking_ang_vel"][:] = 10 * manager.scales["tracking_ang_vel"]
     env.terminated[:] = torch.tensor([False, True, False, True])
     env._judge_mass_levels(torch.arange(4))
     assert env.mass_levels.levels.tolist() == [4, 2, 3, 2]
@@ -71,6 +72,32 @@ def test_the_env_judges_each_robot_on_its_own_episode(make_cfg):
     lo, hi = env.mass_levels.band(torch.arange(4))
     assert torch.all(env.added_mass >= lo) and torch.all(env.added_mass <= hi) and env.added_mass[0] > 0.75
     assert env.curriculum_state()["mass_levels"]["levels"] == [4, 2, 3, 2]
+
+
+@pytest.mark.parametrize("terms, promoted", [(["tracking_lin_vel"], True),
+                                             (["tracking_lin_vel", "tracking_ang_vel"], False)])
+def test_a_robot_that_does_not_turn_as_asked_is_not_promoted_when_yaw_is_judged(make_cfg, terms, promoted):
+    cfg = make_cfg("env.num_envs=2", "env.domain_rand.added_mass_curriculum=true",
+                   "env.domain_rand.added_mass_curriculum_mode=per_robot", "env.domain_rand.added_mass_range=[0,2]",
+                   "env.domain_rand.added_mass_init_max=0", "env.domain_rand.push_robots=false",
+                   f"env.domain_rand.added_mass_promote_terms=[{','.join(terms)}]")
+    env = LeggedEnv(cfg)
+    env.reset_all()
+    manager = env.reward_manager
+    env.episode_length_buf[:] = 10
+    manager.episode_sums["tracking_lin_vel"][:] = 10 * manager.scales["tracking_lin_vel"]  # perfect forward
+    manager.episode_sums["tracking_ang_vel"][:] = 0.2 * 10 * manager.scales["tracking_ang_vel"]  # poor yaw
+    env.terminated[:] = False
+    env._judge_mass_levels(torch.arange(2))
+    assert env.mass_levels.levels.tolist() == ([1, 1] if promoted else [0, 0])
+
+
+def test_promotion_on_an_unweighted_reward_term_is_refused(make_cfg):
+    cfg = make_cfg("env.num_envs=2", "env.domain_rand.added_mass_curriculum=true",
+                   "env.domain_rand.added_mass_curriculum_mode=per_robot", "env.domain_rand.added_mass_range=[0,2]",
+                   "env.domain_rand.added_mass_promote_terms=[tracking_lin_vel,feet_slip]")
+    with pytest.raises(ConfigError, match="added_mass_promote_terms.*feet_slip"):
+        LeggedEnv(cfg)
 
 
 def test_a_share_of_episodes_draws_below_the_band_and_cannot_promote():

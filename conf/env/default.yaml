@@ -39,12 +39,14 @@ domain_rand:
   randomize_friction: true
   friction_range: [0.5, 1.25]
   # kg on the base, per episode, from per-robot levels (envs/curriculum.py): a robot moves up 0.5 kg after an
-  # episode it tracked without falling and down after a fall, so every robot trains at the payload it can carry.
+  # episode it tracked (forward and yaw) without falling and down after a fall, so every robot trains at the
+  # payload it can carry.
   added_mass_range: [0.0, 3.5]
   added_mass_curriculum: true
   added_mass_curriculum_mode: per_robot
   added_mass_start: 0.0
   added_mass_step: 0.5
+  added_mass_promote_terms: [tracking_lin_vel, tracking_ang_vel]   # promoted only if it also turned as asked
   added_mass_init_max: 1.0
   push_robots: true
   push_interval_s: 8.0

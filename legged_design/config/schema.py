@@ -122,6 +122,9 @@ class DomainRandConfig:
     ``per_robot``: a level per robot, promoted and demoted on its own episodes (``envs/curriculum.py``)."""
     added_mass_start: float = 0.0
     added_mass_step: float = 0.25
+    added_mass_promote_terms: list[str] = field(default_factory=lambda: ["tracking_lin_vel", "tracking_ang_vel"])
+    """Per-robot levels: reward terms whose episode mean must each reach ``commands.curriculum_threshold`` of its
+    maximum for a promotion. Judging the forward term alone let policies buy payload with their turning."""
     added_mass_below_fraction: float = 0.0
     """Per-robot levels: share of episodes whose mass is drawn from anywhere below the level's top instead of its
     band, so that a robot at a heavy level keeps training light payloads (where a spring's preload lifts it)."""

@@ -169,12 +169,22 @@ class LeggedEnv(VecEnv):
         self._cur_tracking = 0.0
         self._cur_falls = 0
         self._cur_steps = 0
+        self._top_tracking = 0.0
+        self._top_steps = 0
 
         self.reward_cfg = _plain(cfg.rewards, RewardsConfig)
         self.reward_manager = RewardManager(
             dict(cfg.rewards.scales), dict(cfg.rewards.potentials), self.dt, n,
             float(cfg.rewards.pbrs_gamma), bool(cfg.rewards.only_positive_rewards),
         )
+        self._promote_terms = [str(t) for t in getattr(dr, "added_mass_promote_terms", ["tracking_lin_vel"])]
+        if self.mass_levels is not None:
+            missing = [t for t in self._promote_terms if t not in self.reward_manager.scales]
+            if missing or not self._promote_terms:
+                raise ConfigError(f"env.domain_rand.added_mass_promote_terms={self._promote_terms}: "
+                                  f"{missing or 'none'} not among the weighted reward terms "
+                                  f"({', '.join(self.reward_manager.scales)}); name tracking terms with a non-zero "
+                                  "weight in rewards.scales")
         obs = env_cfg.observations
         self.obs_policy = ObservationGroup(self, dict(obs.policy), obs.add_noise, obs.noise_level, obs.clip)
         critic_terms = dict(obs.policy) | dict(obs.critic_extra)
@@ -453,11 +463,14 @@ class LeggedEnv(VecEnv):
             self.sim.set_const(np_ids)
 
     def _judge_mass_levels(self, ids: torch.Tensor) -> None:
-        """Move the robots whose episodes end up or down a mass level on their own tracking and falls."""
-        scale = self.reward_manager.scales.get("tracking_lin_vel")
-        sums = self.reward_manager.episode_sums.get("tracking_lin_vel")
+        """Move the robots whose episodes end up or down a mass level on their own tracking and falls: the
+        tracking ratio is the worst, over ``domain_rand.added_mass_promote_terms``, of the episode mean reward
+        over its maximum."""
         steps = self.episode_length_buf[ids].clamp(min=1).float()
-        ratio = sums[ids] / (steps * scale) if scale and sums is not None else torch.zeros(len(ids))
+        ratio = torch.ones(len(ids))
+        for term in self._promote_terms:
+            scale = self.reward_manager.scales[term]
+            ratio = torch.minimum(ratio, self.reward_manager.episode_sums[term][ids] / (steps * scale))
         self.mass_levels.update(ids, ratio, self.terminated[ids].clone())
 
     def _episode_log(self, ids: torch.Tensor) -> dict[str, float]:
@@ -509,35 +522,44 @@ class LeggedEnv(VecEnv):
         self._cur_tracking += float(value[ok].sum())
         self._cur_falls += int((self.terminated & ok).sum())
         self._cur_steps += int(ok.sum())
+        # the robots asked for the top of the forward range: the ones the speed curriculum is about
+        top = ok & (self.commands[:, 0] >= self.commands_gen.lin_vel_x[1] - self.env_cfg.commands.curriculum_step)
+        self._top_tracking += float(value[top].sum())
+        self._top_steps += int(top.sum())
 
     def curriculum_statistics(self) -> dict[str, float]:
         """Statistics of the running curriculum interval, as :meth:`_update_curricula` judges them.
 
         ``tracking``: mean ``tracking_lin_vel`` reward per second over every robot and step of the interval
         (its maximum is the term's scale); ``fall_rate``: falls per robot-episode-length of time, i.e. the
-        fraction of episodes that would end in a fall at this rate.
+        fraction of episodes that would end in a fall at this rate; ``top_tracking``: the same mean over the
+        robots whose forward command lies in the top ``commands.curriculum_step`` of the range (NaN if none).
         """
         steps = max(self._cur_steps, 1)
         return {
             "tracking": self._cur_tracking / (steps * self.dt),
             "fall_rate": self._cur_falls * self.max_episode_length / steps,
             "steps": float(self._cur_steps),
+            "top_tracking": self._top_tracking / (self._top_steps * self.dt) if self._top_steps else float("nan"),
+            "top_steps": float(self._top_steps),
         }
 
     def _update_curricula(self) -> None:
         """Widen the forward command range and the added mass when the last interval tracked well.
 
-        legged_gym judges the episodes that ended since the last update; with synchronised resets and
-        ``episode_length_s`` = 10 s that is one judgement per 1000 policy steps, so a short fine-tune widens
-        its range only a few times. Judging the running interval (every robot, every step) makes the
-        pace set by ``curriculum_interval`` alone; it stays self-limiting, since a range the policy cannot
-        track lowers the reward and stops the growth.
+        The forward range widens when the robots commanded in its top step tracked well (legged_gym judges the
+        mean over every robot, which standing, turning and slow commands keep high: its range then grows far
+        beyond what the policy can walk, and training fills with commands it cannot follow). Judging the
+        running interval rather than the episodes that ended makes the pace set by ``curriculum_interval``
+        alone (with synchronised 10 s resets legged_gym judges once per 1000 policy steps).
         """
         stats = self.curriculum_statistics()
         self._cur_tracking, self._cur_falls, self._cur_steps = 0.0, 0, 0
+        self._top_tracking, self._top_steps = 0.0, 0
         tracking, falls = stats["tracking"], stats["fall_rate"]
         max_tracking = self.reward_manager.scales["tracking_lin_vel"] / self.dt  # per second
-        self.commands_gen.update_curriculum(tracking, max_tracking)
+        if stats["top_steps"] > 0:
+            self.commands_gen.update_curriculum(stats["top_tracking"], max_tracking)
         dr = self.env_cfg.domain_rand
         good = tracking > self.env_cfg.commands.curriculum_threshold * max_tracking and falls < 0.1
         if dr.added_mass_curriculum and self.mass_levels is None and good:
