@@ -19,7 +19,7 @@ PY := $(VENV)/bin/python
 RUN := $(PY) -m legged_design.stages
 OVR := name=$(NAME) preset=$(PRESET) sim.backend=$(SIM) $(ARGS)
 
-.PHONY: help install test test-all test-slow lint bench bench-env bench-objective compare-rewards train train-conditioned play eval-walk tensorboard \
+.PHONY: help install test test-all test-slow lint bench bench-env bench-objective compare-rewards train train-conditioned conditioned-map play eval-walk tensorboard \
         rollout optimize compare-optimizers bo-recovery retrain velocity cot payload statics closed-loop codesign-loop codesign report report-check pipeline clean-runs
 
 help:  ## list the targets
@@ -61,6 +61,9 @@ train: $(PY)  ## stage 1: train a policy -> runs/$(NAME)/train/
 
 train-conditioned: $(PY)  ## one policy over the whole spring design box (design in its input) -> runs/$(NAME)/conditioned/
 	$(RUN).train_conditioned $(OVR)
+
+conditioned-map: $(PY)  ## the design-conditioned policy's falls, tracking and J over each group's (K, q0) -> runs/$(NAME)/eval/conditioned_map.json
+	$(RUN).conditioned_map $(OVR)
 
 play: $(PY)  ## evaluate a trained policy, write a video, export ONNX + TorchScript
 	$(RUN).play $(OVR)

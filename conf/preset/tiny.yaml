@@ -45,3 +45,5 @@ statics:
 codesign:
   max_rounds: 2
   fine_tune_iterations: 1
+  map_resolution: 2
+  map_robots: 1

@@ -77,7 +77,8 @@ class ClosedLoopObjective:
 
     def parts(self, theta: torch.Tensor | np.ndarray) -> dict[str, np.ndarray]:
         """Costs and their parts per design (``cost``, ``cost_walking``, ``robust_max``, ``energy``,
-        ``fall_rate``): what :func:`~legged_design.design.bo.run_bo` stores in its history."""
+        ``fall_rate``, ``vx_error``: |mean forward velocity of the walking samples − command|): what
+        :func:`~legged_design.design.bo.run_bo` stores in its history."""
         self(theta)
         return {k: np.array([p[k] for p in self.last_parts], dtype=np.float64) for k in self.last_parts[0]}
 
@@ -117,9 +118,12 @@ class ClosedLoopObjective:
             # the recorded torque is the motor's own: evaluate J with no further spring
             cost = reference_cost(rollout, np.zeros(6), self.objective)
             fall_rate = float(run.fell[sel].mean())
+            alive = run.alive[:, sel]
+            vx = run.base_lin_vel[:, sel, 0]
+            vx_error = float(np.abs((vx * alive).sum() / alive.sum() - self.command[0])) if alive.any() else np.nan
             out.append({"cost": cost["cost"] + self.fall_penalty * fall_rate, "cost_walking": cost["cost"],
                         "robust_max": cost["robust_max"], "energy": cost["energy"], "fall_rate": fall_rate,
-                        "robots": int(sel.sum())})
+                        "vx_error": vx_error, "robots": int(sel.sum())})
         return out
 
 

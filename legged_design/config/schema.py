@@ -403,6 +403,10 @@ class CodesignConfig:
     """Held-out seeds of the comparison's fine-tunes (no optimisation used them)."""
     prediction_designs: int = 8
     """Designs of the conditioned BO's history fine-tuned to rate its predictions (Spearman); 0: none."""
+    map_resolution: int = 5
+    """Points per axis of the design-conditioned policy's map over each group's (K, q0) (``make conditioned-map``)."""
+    map_robots: int = 8
+    """Robots per design of that map."""
 
 
 @dataclass
