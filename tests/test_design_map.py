@@ -31,9 +31,9 @@ def test_the_map_stage_runs_the_conditioned_policy_on_every_slice_design(make_cf
 
     cfg = make_cfg("design.closed_loop.duration_s=0.3", "design.closed_loop.settle_s=0.1", "retrain.design_mass=1.0")
     run_conditioned_training(cfg)
-    result = evaluate_conditioned_map(cfg)
-    saved = json.loads((Path(cfg.run_dir) / "eval" / "conditioned_map.json").read_text())
-    assert (Path(cfg.run_dir) / "eval" / "conditioned_map.png").is_file()
+    result = evaluate_conditioned_map(cfg)["mass_1"]
+    saved = json.loads((Path(cfg.run_dir) / "eval" / "conditioned_map_mass_1.json").read_text())
+    assert (Path(cfg.run_dir) / "eval" / "conditioned_map_mass_1.png").is_file()
     assert saved["added_mass"] == 1.0 and set(saved["groups"]) == set(GROUP_NAMES)
     for grid in saved["groups"].values():
         for metric in MAP_METRICS:

@@ -407,6 +407,8 @@ class CodesignConfig:
     """Points per axis of the design-conditioned policy's map over each group's (K, q0) (``make conditioned-map``)."""
     map_robots: int = 8
     """Robots per design of that map."""
+    map_masses: list[float] = field(default_factory=list)
+    """Added masses [kg] of that map (empty: ``retrain.design_mass``)."""
 
 
 @dataclass

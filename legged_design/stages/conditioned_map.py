@@ -1,11 +1,12 @@
 """Stage ``conditioned_map`` (``make conditioned-map``): the design-conditioned policy across the design box.
 
-Runs the policy of ``conditioned/`` (``make train-conditioned``) at the design mass (``retrain.design_mass``) with
-the roll-out command, for every design of the per-group (K, q0) slices of ``design.bounds``
-(``codesign.map_resolution`` points per axis, ``codesign.map_robots`` robots per design, ``design.closed_loop``
-durations; :mod:`legged_design.analysis.design_map`), and reports its falls, forward-tracking error and walking J.
+Runs the policy of ``conditioned/`` (``make train-conditioned``) at the design mass (``retrain.design_mass``, or
+each of ``codesign.map_masses``) with the roll-out command, for every design of the per-group (K, q0) slices of
+``design.bounds`` (``codesign.map_resolution`` points per axis, ``codesign.map_robots`` robots per design,
+``design.closed_loop`` durations; :mod:`legged_design.analysis.design_map`), and reports its falls, forward-tracking
+error and walking J.
 
-Writes ``<run_dir>/eval/conditioned_map.json`` and ``conditioned_map.png``.
+Writes ``<run_dir>/eval/conditioned_map_mass_<m>.json`` and ``.png`` per mass.
 """
 
 from __future__ import annotations
@@ -19,12 +20,13 @@ from legged_design.analysis.design_map import design_map, plot_design_map
 from legged_design.config.design import ObjectiveConfig
 from legged_design.config.schema import recording_torque_limit
 from legged_design.design.params import DesignBounds
-from legged_design.paths import RunPaths
+from legged_design.paths import RunPaths, mass_tag
 from legged_design.rl import resolve_checkpoint
 from legged_design.stages.common import set_torch_threads, stage_main, write_json
 
 
-def evaluate_conditioned_map(cfg: DictConfig) -> dict[str, Any]:
+def evaluate_conditioned_map(cfg: DictConfig) -> dict[str, dict[str, Any]]:
+    """The map at each mass of ``codesign.map_masses`` (default: the design mass), keyed by the mass tag."""
     paths = RunPaths.of(cfg)
     set_torch_threads(int(cfg.train.torch_threads))
     checkpoint = resolve_checkpoint("", paths.conditioned, "train-conditioned")
@@ -32,21 +34,24 @@ def evaluate_conditioned_map(cfg: DictConfig) -> dict[str, Any]:
     bounds = DesignBounds.from_config(cfg.design.bounds)
     designs = 1 + 3 * resolution * resolution
     objective_cfg: ObjectiveConfig = OmegaConf.to_object(cfg.design.objective)
-    objective = ClosedLoopObjective(load_train_config(paths.conditioned), checkpoint,
-                                    objective_cfg, float(cfg.retrain.design_mass),
-                                    robots=int(cfg.codesign.map_robots), candidates=designs,
-                                    duration_s=float(cl.duration_s), settle_s=float(cl.settle_s),
-                                    command=tuple(cfg.rollout.command), torque_limit=recording_torque_limit(cfg))
-    print(f"[conditioned_map] {designs} designs x {cfg.codesign.map_robots} robots at "
-          f"+{cfg.retrain.design_mass:g} kg with {checkpoint}")
-    result = {"checkpoint": str(checkpoint), **design_map(objective, bounds, resolution)}
-    out = paths.eval
-    write_json(out / "conditioned_map.json", result)
-    plot_design_map(result, out / "conditioned_map.png")
-    print(f"[conditioned_map] no spring: falls {result['no_spring']['fall_rate']:.2f}, |v_x err| "
-          f"{result['no_spring']['vx_error']:.3f} m/s; {100 * result['share_of_designs_walking']:.0f} % of the "
-          f"slice designs walk (<= 5 % falls) -> {out / 'conditioned_map.json'}")
-    return result
+    masses = [float(m) for m in cfg.codesign.map_masses] or [float(cfg.retrain.design_mass)]
+    results = {}
+    for mass in masses:
+        objective = ClosedLoopObjective(load_train_config(paths.conditioned), checkpoint, objective_cfg, mass,
+                                        robots=int(cfg.codesign.map_robots), candidates=designs,
+                                        duration_s=float(cl.duration_s), settle_s=float(cl.settle_s),
+                                        command=tuple(cfg.rollout.command), torque_limit=recording_torque_limit(cfg))
+        print(f"[conditioned_map] {designs} designs x {cfg.codesign.map_robots} robots at +{mass:g} kg with "
+              f"{checkpoint}")
+        result = {"checkpoint": str(checkpoint), **design_map(objective, bounds, resolution)}
+        stem = f"conditioned_map_{mass_tag(mass)}"
+        write_json(paths.eval / f"{stem}.json", result)
+        plot_design_map(result, paths.eval / f"{stem}.png")
+        print(f"[conditioned_map] +{mass:g} kg, no spring: falls {result['no_spring']['fall_rate']:.2f}, |v_x err| "
+              f"{result['no_spring']['vx_error']:.3f} m/s; {100 * result['share_of_designs_walking']:.0f} % of the "
+              f"slice designs walk (<= 5 % falls) -> {paths.eval / (stem + '.json')}")
+        results[mass_tag(mass)] = result
+    return results
 
 
 @stage_main
