@@ -72,6 +72,25 @@ def test_feet_air_time_rewards_long_steps_at_touch_down():
     torch.testing.assert_close(terms.feet_air_time(s), torch.tensor([0.4 - 0.25, 0.0]))  # zero when standing
 
 
+@pytest.mark.parametrize("step", [False, True])
+def test_at_a_zero_command_the_gait_terms_ask_for_stance_or_for_stepping_in_place(step):
+    """Robot 0 stands on both feet, robot 1 stands on its left foot at the clock's left-stance phase; both are
+    told to stand still. By default standing on both feet wins; with step_at_zero_command the stepping robot does."""
+    s = state(reward_cfg=RewardsConfig(step_at_zero_command=step), gait_phase=torch.tensor([0.25, 0.25]),
+              foot_contact=torch.tensor([[True, True], [True, False]]),
+              feet_air_time=torch.tensor([[0.0, 0.0], [0.0, 0.4]]),
+              first_contact=torch.tensor([[False, False], [False, True]]),
+              joint_pos=torch.stack([DEFAULT, DEFAULT + 0.2]))
+    phase, stance, air = terms.phase_contact(s), terms.single_stance(s), terms.feet_air_time(s)
+    still = terms.stand_still(s)
+    if step:
+        assert phase[1] > phase[0] and stance[1] > stance[0] and air[1] > 0.0
+        assert torch.all(still == 0.0)
+    else:
+        assert phase[0] > phase[1] and stance[0] > stance[1] and torch.all(air == 0.0)
+        assert still[1] > still[0] == 0.0
+
+
 def test_pbrs_telescopes_over_an_episode():
     """With γ_pb = 1 the summed shaping of an episode is w (Φ(s_T) − Φ(s_0))."""
     shaping = PotentialShaping({"orientation_kernel": 2.0}, gamma=1.0)

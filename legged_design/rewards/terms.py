@@ -24,6 +24,15 @@ def _kernel(x: torch.Tensor, sigma: float) -> torch.Tensor:
 
 
 # ---------------------------------------------------------------- task
+def _stepping(env: Any, planar_only: bool) -> torch.Tensor:
+    """Robots asked to step: all with ``rewards.step_at_zero_command``, else those with a planar command (and,
+    unless ``planar_only``, a yaw command) above 0.1."""
+    if env.reward_cfg.step_at_zero_command:
+        return torch.ones(env.num_envs, dtype=torch.bool)
+    moving = torch.norm(env.commands[:, :2], dim=1) > 0.1
+    return moving if planar_only else moving | (env.commands[:, 2].abs() > 0.1)
+
+
 def tracking_lin_vel(env: Any) -> torch.Tensor:
     """exp(−‖c_xy − v_xy‖² / σ_track), body-frame planar velocity."""
     err = torch.sum(torch.square(env.commands[:, :2] - env.base_lin_vel[:, :2]), dim=1)
@@ -107,28 +116,30 @@ def termination(env: Any) -> torch.Tensor:
 
 
 def feet_air_time(env: Any) -> torch.Tensor:
-    """Σ_feet (t_air − target) at touch-down, only while a planar command is given (legged_gym).
+    """Σ_feet (t_air − target) at touch-down, only while a planar command is given (legged_gym), or always with
+    ``rewards.step_at_zero_command``.
 
     Reads ``env.first_contact`` and ``env.feet_air_time`` that the environment updates once per step.
     """
     reward = torch.sum((env.feet_air_time - env.reward_cfg.feet_air_time_target) * env.first_contact, dim=1)
-    moving = torch.norm(env.commands[:, :2], dim=1) > 0.1
-    return reward * moving
+    return reward * _stepping(env, planar_only=True)
 
 
 def single_stance(env: Any) -> torch.Tensor:
-    """1 when exactly one foot is on the ground (a walking biped; Cassie's ``no_fly``), while moving."""
+    """1 when exactly one foot is on the ground (a walking biped; Cassie's ``no_fly``) while moving, 1 with both
+    feet down at a planar command of zero; always one foot with ``rewards.step_at_zero_command``."""
     one = torch.sum(env.foot_contact.int(), dim=1) == 1
-    moving = torch.norm(env.commands[:, :2], dim=1) > 0.1
+    moving = _stepping(env, planar_only=True)
     return (one & moving).float() + (~moving & env.foot_contact.all(dim=1)).float()
 
 
 def phase_contact(env: Any) -> torch.Tensor:
     """Fraction of feet whose contact matches the gait clock: the left foot is in stance in the first half of
-    the cycle, the right foot in the second; both feet while the command is zero."""
+    the cycle, the right foot in the second; both feet while the command is zero (unless
+    ``rewards.step_at_zero_command``)."""
     left_stance = torch.sin(2 * torch.pi * env.gait_phase) >= 0
     expected = torch.stack([left_stance, ~left_stance], dim=1)
-    moving = (torch.norm(env.commands[:, :2], dim=1) > 0.1) | (env.commands[:, 2].abs() > 0.1)
+    moving = _stepping(env, planar_only=False)
     expected = torch.where(moving[:, None], expected, torch.ones_like(expected))
     return (env.foot_contact == expected).float().mean(dim=1)
 
@@ -145,8 +156,10 @@ def feet_slip(env: Any) -> torch.Tensor:
 
 
 def stand_still(env: Any) -> torch.Tensor:
-    """Σ |q − q_default| while the command is zero."""
+    """Σ |q − q_default| while the command is zero (never with ``rewards.step_at_zero_command``)."""
     still = (torch.norm(env.commands[:, :2], dim=1) < 0.1) & (env.commands[:, 2].abs() < 0.1)
+    if env.reward_cfg.step_at_zero_command:  # a robot stepping in place moves its joints by design
+        still = torch.zeros_like(still)
     return torch.sum(torch.abs(env.joint_pos - env.default_joint_pos), dim=1) * still
 
 
