@@ -68,7 +68,8 @@ def test_symmetry_is_one_for_a_mirror_symmetric_posture_and_bounded():
 def test_feet_air_time_rewards_long_steps_at_touch_down():
     s = state(commands=torch.tensor([[0.5, 0.0, 0.0], [0.0, 0.0, 0.0]]),
               feet_air_time=torch.tensor([[0.4, 0.0], [0.4, 0.0]]),
-              first_contact=torch.tensor([[True, False], [True, False]]))
+              first_contact=torch.tensor([[True, False], [True, False]]),
+              reward_cfg=RewardsConfig(step_at_zero_command=False))
     torch.testing.assert_close(terms.feet_air_time(s), torch.tensor([0.4 - 0.25, 0.0]))  # zero when standing
 
 

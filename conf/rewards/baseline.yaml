@@ -26,6 +26,7 @@ pbrs_gamma: 1.0
 only_positive_rewards: false
 tracking_sigma: 0.1          # exp(-err²/σ); the sharper kernel removes the undershoot of 0.25 (docs/RESULTS.md)
 tracking_ang_sigma: 0.25     # yaw rate: a sharp kernel gives a policy that turns the wrong way no gradient
+step_at_zero_command: true   # step in place at a zero command, as the pbrs preset
 kernel_sigma: 0.5
 base_height_target: 0.32
 feet_air_time_target: 0.25

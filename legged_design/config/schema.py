@@ -214,9 +214,10 @@ class RewardsConfig:
     tracking_ang_sigma: float = 0.25
     """Width σ of the yaw-rate tracking kernel [(rad/s)²]: wide enough that a policy turning the wrong way still
     feels the gradient (exp(−1/σ) at an error of 1 rad/s)."""
-    step_at_zero_command: bool = False
+    step_at_zero_command: bool = True
     """Ask for the stepping gait of the gait clock at every command, a zero command included (feet_air_time,
-    single_stance and phase_contact): a point-foot biped balances by stepping. Off: both feet down at rest."""
+    single_stance and phase_contact; stand_still off): a point-foot biped balances by stepping. Off: both feet
+    down and the default pose at rest."""
     kernel_sigma: float = 0.5
     """Width σ of the squared-exponential kernels exp(−x²/σ) used by potentials and the symmetry term."""
     base_height_target: float = 0.32
