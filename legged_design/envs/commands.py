@@ -11,9 +11,10 @@ class CommandGenerator:
     """Holds ``commands`` (N, 3) and, in heading mode, ``heading`` (N,).
 
     The forward range ``lin_vel_x`` starts at the configured range and, with the curriculum on, widens by
-    ``curriculum_step`` each time the mean forward-tracking reward over the last curriculum interval (every
-    robot, every step; see :meth:`~legged_design.envs.legged_env.LeggedEnv._update_curricula`) exceeds
-    ``curriculum_threshold`` of its maximum, up to ``max_lin_vel_x`` (the mechanism the max-velocity stage uses).
+    ``curriculum_step`` each time the mean forward-tracking reward over the last curriculum interval (of the
+    robots commanded in the range's top step; see
+    :meth:`~legged_design.envs.legged_env.LeggedEnv._update_curricula`) exceeds ``curriculum_threshold`` of its
+    maximum, up to ``max_lin_vel_x`` (the mechanism the max-velocity stage uses).
     """
 
     def __init__(self, cfg, num_envs: int, policy_dt: float, generator: torch.Generator) -> None:
