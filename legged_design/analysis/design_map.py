@@ -12,14 +12,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from legged_design.analysis.closed_loop import ClosedLoopObjective  # noqa: E402
-from legged_design.design.params import GROUP_NAMES, NUM_PARAMS, DesignBounds  # noqa: E402
+from legged_design.analysis.closed_loop import ClosedLoopObjective
+from legged_design.analysis.plots import plt, save_figure  # sets the headless backend first
+from legged_design.design.params import GROUP_NAMES, NUM_PARAMS, DesignBounds
 
 #: What each design's robots report, and how the figure labels it.
 MAP_METRICS = {"fall_rate": "fall rate", "vx_error": "|v_x − command| [m/s]", "cost_walking": "J (walking robots)"}
@@ -90,7 +87,4 @@ def plot_design_map(result: dict[str, Any], path: Path) -> Path:
             fig.colorbar(im, ax=ax)
     fig.suptitle(f"design-conditioned policy at +{result['added_mass']:g} kg, command {result['command']}, "
                  f"{result['robots_per_design']} robots per design")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

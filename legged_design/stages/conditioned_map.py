@@ -35,12 +35,14 @@ def evaluate_conditioned_map(cfg: DictConfig) -> dict[str, dict[str, Any]]:
     designs = 1 + 3 * resolution * resolution
     objective_cfg: ObjectiveConfig = OmegaConf.to_object(cfg.design.objective)
     masses = [float(m) for m in cfg.codesign.map_masses] or [float(cfg.retrain.design_mass)]
+    # one batched environment for every mass: the added mass is applied at each run's reset
+    objective = ClosedLoopObjective(load_train_config(paths.conditioned), checkpoint, objective_cfg, masses[0],
+                                    robots=int(cfg.codesign.map_robots), candidates=designs,
+                                    duration_s=float(cl.duration_s), settle_s=float(cl.settle_s),
+                                    command=tuple(cfg.rollout.command), torque_limit=recording_torque_limit(cfg))
     results = {}
     for mass in masses:
-        objective = ClosedLoopObjective(load_train_config(paths.conditioned), checkpoint, objective_cfg, mass,
-                                        robots=int(cfg.codesign.map_robots), candidates=designs,
-                                        duration_s=float(cl.duration_s), settle_s=float(cl.settle_s),
-                                        command=tuple(cfg.rollout.command), torque_limit=recording_torque_limit(cfg))
+        objective.added_mass = mass
         print(f"[conditioned_map] {designs} designs x {cfg.codesign.map_robots} robots at +{mass:g} kg with "
               f"{checkpoint}")
         result = {"checkpoint": str(checkpoint), **design_map(objective, bounds, resolution)}
