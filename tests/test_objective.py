@@ -10,6 +10,7 @@ from legged_design.config.design import ENERGY_MODELS, ObjectiveConfig
 from legged_design.design.objective import (
     ObjectiveError,
     RolloutObjective,
+    cost_upper_bound,
     energy_model_variation,
     motor_torque,
     reference_cost,
@@ -132,6 +133,22 @@ def test_joule_uses_bolt_constants(exact_rollout):
     ro = Rollout(q=np.zeros((2, 50, 6)), qd=np.zeros((2, 50, 6)), tau=np.ones((2, 50, 6)), dt=0.01)
     e = RolloutObjective(ro, default_bounds(), energy_model="joule").breakdown(np.zeros(6)).energy_joint
     np.testing.assert_allclose(e.numpy(), obj.joule_scale * np.ones((1, 6)), rtol=1e-12)
+
+
+@pytest.mark.parametrize("energy_model", ENERGY_MODELS)
+def test_cost_upper_bound_holds_for_clipped_torques_and_is_reached_at_the_motor_limits(energy_model):
+    """The bound given to a closed-loop candidate with no sample: no roll-out within the motor's torque and
+    velocity limits costs more, and one at both limits all the time costs exactly that."""
+    cfg, tau_lim, qd_lim, dt = ObjectiveConfig(energy_model=energy_model), 2.7, 69.8, 0.005
+    bound = cost_upper_bound(cfg, tau_lim, qd_lim)
+    rng = np.random.default_rng(3)
+    qd = rng.uniform(-qd_lim, qd_lim, (4, 200, 6))
+    q = np.cumsum(qd * dt, axis=1)
+    random = Rollout(q=q, qd=qd, tau=rng.uniform(-tau_lim, tau_lim, (4, 200, 6)), dt=dt)
+    assert reference_cost(random, np.zeros(6), cfg)["cost"] < bound
+    at_limits = Rollout(q=np.cumsum(np.full((2, 200, 6), qd_lim * dt), axis=1), qd=np.full((2, 200, 6), qd_lim),
+                        tau=np.full((2, 200, 6), tau_lim), dt=dt)
+    assert reference_cost(at_limits, np.zeros(6), cfg)["cost"] == pytest.approx(bound, rel=1e-9)
 
 
 def test_signed_mechanical_energy_barely_depends_on_theta():

@@ -182,6 +182,28 @@ def test_optimize_on_the_closed_loop_objective(make_cfg):
     assert not (Path(cfg.run_dir) / "design" / "table1.md").exists()  # replay outputs untouched
 
 
+def test_a_closed_loop_design_whose_robots_all_fall_while_settling_costs_the_bound_plus_the_full_penalty(make_cfg):
+    """A crushing payload floors every robot before the measured window: the candidate has no sample, so it gets
+    the largest J a motor at its limits could have plus the whole fall penalty, never an error or a cheap J."""
+    from legged_design.analysis.closed_loop import ClosedLoopObjective, load_train_config
+    from legged_design.config.design import ObjectiveConfig
+    from legged_design.design.objective import cost_upper_bound
+    from legged_design.paths import RunPaths
+    from legged_design.rl import last_checkpoint
+
+    cfg = make_cfg()
+    run_training(cfg)
+    train_dir = RunPaths.of(cfg).stage_dir("train")
+    obj = ClosedLoopObjective(load_train_config(train_dir), last_checkpoint(train_dir), ObjectiveConfig(),
+                              added_mass=60.0, robots=2, candidates=2, duration_s=0.1, settle_s=1.0,
+                              fall_penalty=20.0)
+    parts = obj.parts(np.zeros((2, 6)))
+    np.testing.assert_array_equal(parts["fall_rate"], [1.0, 1.0])
+    assert np.isnan(parts["cost_walking"]).all() and np.isnan(parts["vx_error"]).all()
+    bound = cost_upper_bound(ObjectiveConfig(), 2.7, obj.env.robot.actuator.velocity_limit)
+    np.testing.assert_allclose(parts["cost"], bound + 20.0)
+
+
 def test_closed_loop_bo_on_the_design_conditioned_policy_resumes_without_lost_or_repeated_evaluations(make_cfg):
     """The conditioned policy trains with a design per robot, then walks every BO candidate in closed loop; a
     run killed after three evaluations resumes with those three kept and the rest evaluated once."""

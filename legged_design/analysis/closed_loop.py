@@ -22,7 +22,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from legged_design.analysis.evaluation import eval_config, run_policy
 from legged_design.config.design import ObjectiveConfig
 from legged_design.control import spring_motor_law
-from legged_design.design.objective import reference_cost
+from legged_design.design.objective import cost_upper_bound, reference_cost
 from legged_design.design.rollout_file import Rollout
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.rl import load_policy
@@ -55,7 +55,10 @@ class ClosedLoopObjective:
         command: the walking command.
         torque_limit: motor limit while measuring (as the roll-outs are recorded).
         fall_penalty: added to J per unit fall rate. J only covers the samples before a fall, so without it a
-            design that makes robots fall early could look cheap.
+            design that makes robots fall early could look cheap. A design none of whose robots reaches the
+            measured window (all fell while settling) has no J; its cost is
+            :func:`~legged_design.design.objective.cost_upper_bound` plus the full penalty, and its walking
+            parts (``cost_walking``, ``robust_max``, ``energy``, ``vx_error``) are NaN.
     """
 
     def __init__(self, train_cfg: DictConfig, checkpoint: str | Path, objective: ObjectiveConfig, added_mass: float,
@@ -72,6 +75,9 @@ class ClosedLoopObjective:
                           torque_limit=torque_limit)
         self.env = LeggedEnv(cfg)
         _, self.policy = load_policy(self.env, cfg.train, checkpoint)
+        actuator = self.env.robot.actuator
+        self.no_sample_cost = cost_upper_bound(objective, torque_limit, actuator.velocity_limit,
+                                               joints=self.env.num_actions, actuator=actuator)
         self.n_evaluations = 0
         self.last_parts: list[dict[str, float]] = []
 
@@ -110,6 +116,13 @@ class ClosedLoopObjective:
         out = []
         for i in range(len(thetas)):
             sel = robot_owner == i
+            fall_rate = float(run.fell[sel].mean())
+            if not valid[:, sel].any():
+                nan = float("nan")
+                out.append({"cost": self.no_sample_cost + self.fall_penalty * fall_rate, "cost_walking": nan,
+                            "robust_max": nan, "energy": nan, "fall_rate": fall_rate, "vx_error": nan,
+                            "robots": int(sel.sum())})
+                continue
             rollout = Rollout(
                 q=np.swapaxes(s["q"][:, sel], 0, 1), qd=np.swapaxes(s["qd"][:, sel], 0, 1),
                 tau=np.swapaxes(s["tau"][:, sel], 0, 1), dt=float(s["dt_substep"]), added_mass=self.added_mass,
@@ -117,7 +130,6 @@ class ClosedLoopObjective:
             )
             # the recorded torque is the motor's own: evaluate J with no further spring
             cost = reference_cost(rollout, np.zeros(6), self.objective)
-            fall_rate = float(run.fell[sel].mean())
             alive = run.alive[:, sel]
             vx = run.base_lin_vel[:, sel, 0]
             vx_error = float(np.abs((vx * alive).sum() / alive.sum() - self.command[0])) if alive.any() else np.nan

@@ -54,7 +54,8 @@ class PolicyRun:
     alive: np.ndarray
     """(T, N) bool: the robot had not fallen yet at this sample."""
     fell: np.ndarray
-    """(N,) bool: the robot fell during the measured window."""
+    """(N,) bool: the robot fell after its reset, while settling or in the measured window (a robot that fell
+    while settling is not alive at any sample)."""
     substeps: dict[str, np.ndarray] = field(default_factory=dict)
     """With substep recording: q, qd, tau, tau_spring (T·decimation, N, nj) and dt_substep."""
     envelope_binding: np.ndarray | None = None
@@ -121,10 +122,12 @@ def run_policy(env: LeggedEnv, policy: Any, command: Any, added_mass: Any, durat
             for h in hooks:
                 h.active = t >= settle
             obs, _, _, _ = env.step(policy(obs))
+            terminated = env.terminated.numpy()
+            alive = ~fell & ~terminated
+            # a robot that falls while settling is respawned by the env: it counts as fallen, not measured afresh
+            fell |= terminated
             if t < settle:
                 continue
-            alive = ~fell & ~env.terminated.numpy()
-            fell |= env.terminated.numpy()
             rec["lin"].append(env.base_lin_vel.numpy().copy())
             rec["ang"].append(env.base_ang_vel.numpy().copy())
             rec["z"].append(env.base_pos[:, 2].numpy().copy())
@@ -159,7 +162,7 @@ def tracking_summary(run: PolicyRun, torque_limit: float) -> dict[str, float]:
     per_robot_vx = np.where(ok.any(0), (run.base_lin_vel[:, :, 0] * ok).sum(0) / np.maximum(ok.sum(0), 1), np.nan)
     per_robot_yaw = np.where(ok.any(0), (run.base_ang_vel[:, :, 2] * ok).sum(0) / np.maximum(ok.sum(0), 1), np.nan)
     keep = ~np.isnan(per_robot_vx)
-    fall_times = (~run.alive).argmax(0)[run.fell] * run.dt  # seconds after settling
+    fall_times = (~run.alive).argmax(0)[run.fell] * run.dt  # seconds after settling (0: fell while settling)
     cmd = run.command[0]
     tau = np.abs(run.motor_torque[ok]) if ok.any() else np.zeros((1, 1))
     return {

@@ -504,6 +504,24 @@ def reference_cost(rollout: Rollout, theta: np.ndarray, cfg: ObjectiveConfig | N
             "robust_max_joint": rj, "energy_joint": ej}
 
 
+def cost_upper_bound(cfg: ObjectiveConfig, torque_limit: float, velocity_limit: float, joints: int = 6,
+                     actuator: ActuatorConstants | None = None) -> float:
+    r"""The largest J any roll-out of motor torques clipped at ``torque_limit`` can have (no spring).
+
+    The robust maximum is a quantile of :math:`|\tau_m| \le \tau_{lim}`. The Joule power of a joint is at most
+    :math:`s\,\tau_{lim}^2` (``joule_scale`` s); the mechanical power a motor delivers is at most
+    :math:`\tau_{lim} \dot q_{lim}` (it yields no driving torque past its velocity limit). A closed-loop
+    candidate whose robots all fell before the measured window has no sample to evaluate; it is given this bound
+    (plus its fall penalty), so it ranks behind every candidate that walked.
+    """
+    actuator = robot_spec(DESIGN_ROBOT).actuator if actuator is None else actuator
+    if check_energy_model(cfg.energy_model) == "joule":
+        power = cfg.joule_factor * actuator.joule_scale * torque_limit**2
+    else:
+        power = torque_limit * velocity_limit
+    return float(torque_limit + cfg.alpha * joints * power)
+
+
 def energy_model_variation(
     rollout: Rollout,
     bounds: DesignBounds | None = None,
