@@ -85,3 +85,90 @@ def load_policy(env: LeggedEnv, train_cfg: Any, checkpoint: str | Path) -> tuple
             f"differ): {str(err).splitlines()[0]}"
         ) from None
     return runner, runner.get_inference_policy("cpu")
+
+
+def _layouts(env: LeggedEnv, observations: Any) -> dict[str, list[tuple[str, int, float]]]:
+    """(term, width, scale) of the actor's and the critic's input for an ``env.observations`` config (the critic
+    sees the actor's terms, then its extra ones: :class:`~legged_design.envs.legged_env.LeggedEnv`)."""
+    from legged_design.envs.observations import OBS_TERMS
+
+    policy = dict(observations.policy)
+    critic = policy | dict(observations.critic_extra)
+
+    def layout(terms: dict[str, Any]) -> list[tuple[str, int, float]]:
+        return [(n, OBS_TERMS[n].dim(env), float(getattr(c, "scale", 1.0))) for n, c in terms.items()]
+
+    return {"actor": layout(policy), "critic": layout(critic)}
+
+
+def _widen_inputs(state: dict[str, torch.Tensor], old: list[tuple[str, int, float]],
+                  new: list[tuple[str, int, float]], fresh: torch.Tensor, model: str) -> dict[str, torch.Tensor]:
+    """Map an MLP's input layer and normaliser from one observation layout to another, by term name.
+
+    A term both layouts have keeps its weights (its normaliser statistics follow a change of scale, so the
+    normalised input is unchanged); a new term gets zero weights, so the network computes what it did before,
+    and normaliser statistics from ``fresh`` (a batch of the new observation) so that it learns at once.
+    """
+    old_at, start = {}, 0
+    for name, width, scale in old:
+        old_at[name] = (start, width, scale)
+        start += width
+    gone = [n for n in old_at if n not in {t[0] for t in new}]
+    if gone:
+        raise CheckpointError(f"train.init_checkpoint: the {model}'s input term(s) {gone} of the checkpoint are not "
+                              f"in this configuration's env.observations; add them back or train from scratch")
+    weight = state["mlp.0.weight"]
+    out = dict(state)
+    cols, mean, var = [], [], []
+    start = 0
+    for name, width, scale in new:
+        if name in old_at:
+            s, w, old_scale = old_at[name]
+            if w != width:
+                raise CheckpointError(f"train.init_checkpoint: {model} input term {name!r} has {w} values in the "
+                                      f"checkpoint and {width} here (another robot?)")
+            ratio = scale / old_scale
+            cols.append(weight[:, s : s + w] / ratio)
+            mean.append(state["obs_normalizer._mean"][:, s : s + w] * ratio)
+            var.append(state["obs_normalizer._var"][:, s : s + w] * ratio**2)
+        else:
+            x = fresh[:, start : start + width]
+            cols.append(torch.zeros(weight.shape[0], width, dtype=weight.dtype))
+            mean.append(x.mean(0, keepdim=True))
+            var.append(x.var(0, unbiased=False, keepdim=True))
+        start += width
+    out["mlp.0.weight"] = torch.cat(cols, dim=1)
+    out["obs_normalizer._mean"] = torch.cat(mean, dim=1)
+    out["obs_normalizer._var"] = torch.cat(var, dim=1)
+    out["obs_normalizer._std"] = out["obs_normalizer._var"].sqrt()
+    return out
+
+
+def load_initial_weights(runner: OnPolicyRunner, env: LeggedEnv, checkpoint: Path, own_config: Path) -> None:
+    """Start ``runner`` from the actor and critic of ``checkpoint`` (not its optimiser or iteration).
+
+    When ``own_config`` (the ``config.yaml`` next to the checkpoint) has other observation terms than ``env``,
+    the input layers are mapped term by term (:func:`_widen_inputs`): e.g. a design-conditioned policy can start
+    from a policy trained without its design in the input, behaving exactly like it until it learns to use it.
+    """
+    load_cfg = {"actor": True, "critic": True, "optimizer": False, "iteration": False}
+    loaded = torch.load(checkpoint, weights_only=False, map_location="cpu")
+    if own_config.is_file():
+        saved = OmegaConf.load(own_config)
+        if str(saved.robot.name) != str(env.cfg.robot.name):
+            raise CheckpointError(f"train.init_checkpoint={checkpoint} was trained on robot {saved.robot.name!r}, "
+                                  f"not {env.cfg.robot.name!r}")
+        old, new = _layouts(env, saved.env.observations), _layouts(env, env.cfg.env.observations)
+        if old != new:
+            obs = env.get_observations()
+            fresh = {"actor": obs["policy"].clone(), "critic": obs["critic"].clone()}
+            for model in ("actor", "critic"):
+                key = f"{model}_state_dict"
+                loaded[key] = _widen_inputs(loaded[key], old[model], new[model], fresh[model], model)
+            print(f"[train] input layers mapped from {own_config}: actor {[t[0] for t in old['actor']]} -> "
+                  f"{[t[0] for t in new['actor']]}")
+    try:
+        runner.alg.load(loaded, load_cfg, strict=True)
+    except RuntimeError as err:
+        raise CheckpointError(f"train.init_checkpoint={checkpoint} does not fit this configuration (network sizes "
+                              f"differ): {str(err).splitlines()[0]}") from None

@@ -135,3 +135,44 @@ def test_play_uses_the_control_type_the_policy_was_trained_with(make_cfg):
     run_training(make_cfg("train.max_iterations=1", "control=T"))
     result = evaluate_walking(make_cfg("play.video=false", "play.export=false"))  # the command line says P
     assert result["control_type"] == "T"
+
+
+def test_a_design_conditioned_fine_tune_starts_as_the_trained_policy_with_its_input_widened(make_cfg):
+    """The conditioned policy's actor gets the spring design as 12 more inputs, at zero weight: from the trained
+    policy's checkpoint it computes the same actions and values as that policy, whatever the design."""
+    import torch
+    from rsl_rl.runners import OnPolicyRunner
+    from tensordict import TensorDict
+
+    from legged_design.envs.legged_env import LeggedEnv
+    from legged_design.rl import load_initial_weights, load_policy, runner_config
+    from legged_design.stages.train_conditioned import conditioned_config
+
+    cfg = make_cfg("codesign.conditioned_fine_tune=true", "retrain.design_mass=4.0")
+    run_training(cfg)
+    train_dir = Path(cfg.run_dir) / "train"
+    ckpt = checkpoints(train_dir)[-1]
+    c = conditioned_config(cfg)
+    assert c.train.init_checkpoint == str(ckpt.resolve()) and c.env.domain_rand.added_mass_range[1] == 4.0
+    env = LeggedEnv(c)
+    runner = OnPolicyRunner(env, runner_config(c.train), log_dir=None, device="cpu")
+    load_initial_weights(runner, env, ckpt, train_dir / "config.yaml")
+    base_env = LeggedEnv(cfg)
+    base_runner, _ = load_policy(base_env, cfg.train, ckpt)
+    obs = env.get_observations()
+    base_dim = base_env.obs_policy.dim
+    assert env.obs_policy.layout()[-1] == ("spring", 12) and obs["policy"].shape[1] == base_dim + 12
+    assert obs["policy"][:, base_dim:].abs().sum() > 0  # designs were drawn
+    # the base critic's input: the actor's terms, then friction, added mass and spring (the conditioned one has
+    # the spring among the actor's terms)
+    sizes = dict(env.obs_critic.layout())
+    crit = torch.split(obs["critic"], list(sizes.values()), dim=1)
+    by_name = dict(zip(sizes, crit, strict=True))
+    base_critic = torch.cat([by_name[n] for n, _ in base_env.obs_critic.layout()], dim=1)
+    base_obs = TensorDict({"policy": obs["policy"][:, :base_dim], "critic": base_critic}, batch_size=[env.num_envs])
+    with torch.no_grad():
+        torch.testing.assert_close(runner.alg.actor(obs), base_runner.alg.actor(base_obs), rtol=1e-5, atol=1e-5)
+        torch.testing.assert_close(runner.alg.critic(obs), base_runner.alg.critic(base_obs), rtol=1e-5, atol=1e-5)
+    # the new inputs are normalised with the statistics of the drawn designs
+    mean = runner.alg.actor.obs_normalizer.mean[base_dim:]
+    torch.testing.assert_close(mean, obs["policy"][:, base_dim:].mean(0), rtol=1e-4, atol=1e-5)

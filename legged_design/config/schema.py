@@ -413,6 +413,11 @@ class CodesignConfig:
     """Robots per design of that map."""
     map_masses: list[float] = field(default_factory=list)
     """Added masses [kg] of that map (empty: ``retrain.design_mass``)."""
+    conditioned_fine_tune: bool = False
+    """Start the design-conditioned policy from the trained policy (``train/``), its design input at zero weight,
+    with the retraining's payload recipe up to ``retrain.design_mass`` (``stages/train_conditioned.py``)."""
+    conditioned_iterations: int = 0
+    """PPO iterations of that fine-tune (0: ``train.max_iterations``)."""
 
 
 @dataclass

@@ -47,6 +47,17 @@ def variant_config(cfg: DictConfig, variant: str, seed: int) -> DictConfig:
             c.control.spring.theta_file = str(path.resolve())  # the saved config works from any directory
         c.env.commands.curriculum = True
         c.env.commands.max_lin_vel_x = float(r.max_lin_vel_x)
+        c.train.max_iterations = int(r.max_iterations)
+    payload_recipe(c, cfg, bool(r.fine_tune), "retrain.fine_tune")
+    return c
+
+
+def payload_recipe(c: DictConfig, cfg: DictConfig, fine_tune: bool, switch: str) -> None:
+    """Added base mass up to ``retrain.design_mass`` (or the trained range's top, if heavier) with its
+    curriculum, in place on the training configuration ``c``; with ``fine_tune``, start from the trained policy
+    (``train/``) with the per-robot levels spread over the whole range. ``switch`` names the option for errors."""
+    r = cfg.retrain
+    with open_dict(c):
         dr = c.env.domain_rand
         # up to the design mass at least, and as far as the trained policy's own range (payload beyond it)
         top = max(float(r.design_mass), float(dr.added_mass_range[1]))
@@ -54,18 +65,16 @@ def variant_config(cfg: DictConfig, variant: str, seed: int) -> DictConfig:
         dr.added_mass_curriculum = top > 0
         if dr.added_mass_curriculum_mode == "per_robot":
             dr.added_mass_below_fraction = float(r.mass_below_fraction)
-            if r.fine_tune:
+            if fine_tune:
                 # a policy that already walks sorts its robots over the levels within an episode or two
                 dr.added_mass_init_max = top
-        c.train.max_iterations = int(r.max_iterations)
-        if r.fine_tune:
+        if fine_tune:
             train_dir = RunPaths.of(cfg).train
             ckpt = last_checkpoint(train_dir)
             if ckpt is None:
-                raise CheckpointError(f"retrain.fine_tune=true needs a trained policy in {train_dir}; run make train "
-                                      "first, or set retrain.fine_tune=false")
-            c.train.init_checkpoint = str(ckpt)
-    return c
+                raise CheckpointError(f"{switch}=true needs a trained policy in {train_dir}; run make train "
+                                      f"first, or set {switch}=false")
+            c.train.init_checkpoint = str(ckpt.resolve())
 
 
 def run_retraining(cfg: DictConfig) -> dict[str, Any]:

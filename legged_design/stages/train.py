@@ -25,7 +25,7 @@ from rsl_rl.runners import OnPolicyRunner
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.errors import InputError
 from legged_design.paths import RunPaths
-from legged_design.rl import CheckpointError, checkpoints, last_checkpoint, runner_config
+from legged_design.rl import CheckpointError, checkpoints, last_checkpoint, load_initial_weights, runner_config
 from legged_design.stages.common import (
     save_config,
     seed_everything,
@@ -77,7 +77,7 @@ def run_training(cfg: DictConfig, stage: str = "train") -> dict[str, Any]:
         init = Path(str(cfg.train.init_checkpoint))
         if not init.is_file():
             raise CheckpointError(f"train.init_checkpoint={init} not found")
-        runner.load(str(init), load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": False})
+        load_initial_weights(runner, env, init, init.parent / "config.yaml")
         print(f"[{stage}] weights initialised from {init}")
 
     remaining = int(cfg.train.max_iterations) - done_iterations

@@ -18,6 +18,7 @@ from legged_design.analysis.closed_loop import spring_config
 from legged_design.config.schema import ObsTermConfig
 from legged_design.paths import RunPaths
 from legged_design.stages.common import stage_main
+from legged_design.stages.retrain import payload_recipe
 from legged_design.stages.train import run_training
 
 #: The actor's design term (physical K [N·m/rad] and q0 [rad] per joint, both of order one).
@@ -25,8 +26,15 @@ DESIGN_TERM = ObsTermConfig(scale=1.0, noise=0.0)
 
 
 def conditioned_config(cfg: DictConfig) -> DictConfig:
-    """The training configuration of the design-conditioned policy."""
+    """The training configuration of the design-conditioned policy.
+
+    With ``codesign.conditioned_fine_tune`` it starts from the trained policy (its input layer widened by the
+    design term at zero weight: :func:`legged_design.rl.load_initial_weights`) and carries the retraining's
+    payload recipe: per-robot mass levels up to ``retrain.design_mass`` spread from the start, a share
+    ``retrain.mass_below_fraction`` of the episodes below the band.
+    """
     c = spring_config(cfg, "a design-conditioned policy")  # no spring file: the design comes from the draws
+    cd = cfg.codesign
     with open_dict(c):
         c.env.design_rand.enabled = True
         obs = c.env.observations
@@ -34,6 +42,10 @@ def conditioned_config(cfg: DictConfig) -> DictConfig:
             obs.policy["spring"] = OmegaConf.structured(DESIGN_TERM)
         if "spring" in obs.critic_extra:  # the critic sees the actor's terms already
             del obs.critic_extra["spring"]
+        if int(cd.conditioned_iterations) > 0:
+            c.train.max_iterations = int(cd.conditioned_iterations)
+    if cd.conditioned_fine_tune:
+        payload_recipe(c, cfg, True, "codesign.conditioned_fine_tune")
     return c
 
 
