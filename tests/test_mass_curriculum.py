@@ -114,3 +114,20 @@ def test_a_share_of_episodes_draws_below_the_band_and_cannot_promote():
     assert float(promoted.float().mean()) == pytest.approx(0.7, abs=0.03)
     with pytest.raises(ConfigError, match="added_mass_below_fraction = 1.5"):
         MassLevels(2, 0.0, 3.0, 0.5, 0.5, below_fraction=1.5)
+
+
+def test_a_share_of_episodes_draws_above_the_band_and_judges_nothing():
+    gen = torch.Generator().manual_seed(3)
+    levels = MassLevels(4000, 0.0, 3.5, 0.5, promote_ratio=0.5, generator=gen, start_level=2, below_fraction=0.2,
+                        above_fraction=0.3)
+    ids = torch.arange(4000)
+    mass = levels.sample(ids)
+    above = mass > 1.0  # band of level 2: [0.5, 1.0]
+    assert float(above.float().mean()) == pytest.approx(0.3, abs=0.03)
+    assert torch.all(mass[above] <= 3.5) and float(mass[above].mean()) == pytest.approx(2.25, abs=0.05)
+    fell = torch.rand(4000, generator=gen) < 0.5
+    levels.update(ids, torch.ones(4000), fell)
+    assert torch.all(levels.levels[above] == 2)  # neither promoted nor demoted
+    assert torch.all(levels.levels[~above & fell] == 1)
+    with pytest.raises(ConfigError, match="added_mass_above_fraction = 0.9 must lie in"):
+        MassLevels(2, 0.0, 3.0, 0.5, 0.5, below_fraction=0.2, above_fraction=0.9)

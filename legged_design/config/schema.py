@@ -128,6 +128,9 @@ class DomainRandConfig:
     added_mass_below_fraction: float = 0.0
     """Per-robot levels: share of episodes whose mass is drawn from anywhere below the level's top instead of its
     band, so that a robot at a heavy level keeps training light payloads (where a spring's preload lifts it)."""
+    added_mass_above_fraction: float = 0.0
+    """Per-robot levels: share of episodes whose mass is drawn from above the level's band, up to the range's top:
+    practice at payloads the robot does not carry yet, which neither promotes nor demotes it."""
     added_mass_init_max: float = 0.0
     """Per-robot levels: each robot starts at a random level whose mass is at most this [kg] (legged_gym's
     ``max_init_terrain_level``); robots that cannot carry it fall and are demoted within an episode or two."""
@@ -343,6 +346,9 @@ class RetrainConfig:
     """Per-robot mass levels: share of the retraining episodes drawn below the robot's band
     (``env.domain_rand.added_mass_below_fraction``), so that policies pushed to heavy payloads keep the light
     ones (docs/RESULTS.md, payload training)."""
+    mass_above_fraction: float = 0.0
+    """Per-robot mass levels: share of the retraining episodes drawn above the robot's band, up to the range's top
+    (``env.domain_rand.added_mass_above_fraction``): practice at the payloads it does not carry yet."""
 
 
 @dataclass

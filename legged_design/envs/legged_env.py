@@ -142,7 +142,8 @@ class LeggedEnv(VecEnv):
             self.mass_levels = MassLevels(self.num_envs, lo, hi, float(dr.added_mass_step),
                                           float(env_cfg.commands.curriculum_threshold), self.gen,
                                           init_max_mass=float(dr.added_mass_init_max),
-                                          below_fraction=float(dr.added_mass_below_fraction))
+                                          below_fraction=float(dr.added_mass_below_fraction),
+                                          above_fraction=float(dr.added_mass_above_fraction))
         self.fixed_added_mass: torch.Tensor | None = None
 
         # ---------------------------------------------------------------- buffers

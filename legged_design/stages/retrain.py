@@ -65,6 +65,7 @@ def payload_recipe(c: DictConfig, cfg: DictConfig, fine_tune: bool, switch: str)
         dr.added_mass_curriculum = top > 0
         if dr.added_mass_curriculum_mode == "per_robot":
             dr.added_mass_below_fraction = float(r.mass_below_fraction)
+            dr.added_mass_above_fraction = float(r.mass_above_fraction)
             if fine_tune:
                 # a policy that already walks sorts its robots over the levels within an episode or two
                 dr.added_mass_init_max = top
