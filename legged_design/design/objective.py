@@ -518,6 +518,9 @@ def cost_upper_bound(cfg: ObjectiveConfig, torque_limit: float, velocity_limit: 
     if check_energy_model(cfg.energy_model) == "joule":
         power = cfg.joule_factor * actuator.joule_scale * torque_limit**2
     else:
+        if velocity_limit <= 0.0:
+            raise ObjectiveError(f"energy model {cfg.energy_model!r} bounds J with the motor's velocity limit; the "
+                                 "robot's actuator has none (robot.yaml: actuator.velocity_limit)")
         power = torque_limit * velocity_limit
     return float(torque_limit + cfg.alpha * joints * power)
 
