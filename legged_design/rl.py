@@ -106,8 +106,9 @@ def _widen_inputs(state: dict[str, torch.Tensor], old: list[tuple[str, int, floa
     """Map an MLP's input layer and normaliser from one observation layout to another, by term name.
 
     A term both layouts have keeps its weights (its normaliser statistics follow a change of scale, so the
-    normalised input is unchanged); a new term gets zero weights, so the network computes what it did before,
-    and normaliser statistics from ``fresh`` (a batch of the new observation) so that it learns at once.
+    normalised input is unchanged up to the normaliser's eps); a new term gets zero weights, so the network
+    computes what it did before, and normaliser statistics from ``fresh`` (a batch of the new observation) so
+    that it learns at once.
     """
     old_at, start = {}, 0
     for name, width, scale in old:
@@ -128,7 +129,7 @@ def _widen_inputs(state: dict[str, torch.Tensor], old: list[tuple[str, int, floa
                 raise CheckpointError(f"train.init_checkpoint: {model} input term {name!r} has {w} values in the "
                                       f"checkpoint and {width} here (another robot?)")
             ratio = scale / old_scale
-            cols.append(weight[:, s : s + w] / ratio)
+            cols.append(weight[:, s : s + w])  # the normalised input is unchanged: so are its weights
             mean.append(state["obs_normalizer._mean"][:, s : s + w] * ratio)
             var.append(state["obs_normalizer._var"][:, s : s + w] * ratio**2)
         else:

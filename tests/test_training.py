@@ -176,3 +176,24 @@ def test_a_design_conditioned_fine_tune_starts_as_the_trained_policy_with_its_in
     # the new inputs are normalised with the statistics of the drawn designs
     mean = runner.alg.actor.obs_normalizer.mean[base_dim:]
     torch.testing.assert_close(mean, obs["policy"][:, base_dim:].mean(0), rtol=1e-4, atol=1e-5)
+
+
+def test_a_term_whose_scale_changed_keeps_its_normalised_input_and_a_new_term_starts_at_zero_weight():
+    import torch
+
+    from legged_design.rl import _widen_inputs
+
+    gen = torch.Generator().manual_seed(0)
+    var = torch.tensor([[0.5, 2.0]])
+    state = {"mlp.0.weight": torch.randn(4, 2, generator=gen), "obs_normalizer._mean": torch.tensor([[0.3, -0.2]]),
+             "obs_normalizer._var": var, "obs_normalizer._std": var.sqrt()}
+    fresh = torch.randn(64, 3, generator=gen)
+    out = _widen_inputs(state, [("a", 2, 1.0)], [("a", 2, 3.0), ("b", 1, 1.0)], fresh, "actor")
+    x_old = torch.randn(8, 2, generator=gen)
+    x_new = torch.cat([3.0 * x_old, torch.randn(8, 1, generator=gen)], dim=1)  # the same state, scaled by 3
+
+    def pre(st: dict, x: torch.Tensor) -> torch.Tensor:
+        return ((x - st["obs_normalizer._mean"]) / st["obs_normalizer._std"]) @ st["mlp.0.weight"].T
+
+    torch.testing.assert_close(pre(out, x_new), pre(state, x_old))
+    assert torch.all(out["mlp.0.weight"][:, 2] == 0)
