@@ -107,6 +107,27 @@ def test_retrain_variants_change_only_the_spring_the_seed_and_the_recipe(make_cf
         variant_config(cfg, "springy", 0)
 
 
+def test_retrain_without_the_mass_curriculum_draws_every_payload_uniformly(make_cfg, tmp_path):
+    """``retrain.mass_curriculum=false``: no levels; each episode's mass is uniform over [0, design mass] from the
+    first reset (the curriculum would start the robots low and hold most of them there)."""
+    path = write_theta(tmp_path)
+    cfg = make_cfg(f"retrain.theta_file={path}", "retrain.design_mass=3.0", "retrain.mass_curriculum=false",
+                   "env.domain_rand.added_mass_range=[0,0]", "env.num_envs=400")
+    c = variant_config(cfg, "pea", 0)
+    assert c.env.domain_rand.added_mass_range == [0.0, 3.0] and not c.env.domain_rand.added_mass_curriculum
+    env = LeggedEnv(c)
+    assert env.mass_levels is None
+    m = env.added_mass.numpy()
+    assert m.min() >= 0.0 and m.max() <= 3.0
+    # uniform: each third of the range holds about a third of the robots (400 draws: sd of a share 0.024)
+    shares = np.histogram(m, bins=3, range=(0.0, 3.0))[0] / len(m)
+    np.testing.assert_allclose(shares, 1 / 3, atol=0.1)
+    with_levels = LeggedEnv(variant_config(make_cfg(f"retrain.theta_file={path}", "retrain.design_mass=3.0",
+                                                    "env.domain_rand.added_mass_range=[0,0]",
+                                                    "env.num_envs=4"), "pea", 0))
+    assert with_levels.mass_levels is not None
+
+
 def test_retrain_and_velocity_protocol(make_cfg, tmp_path):
     path = write_theta(tmp_path)
     cfg = make_cfg(f"retrain.theta_file={path}", "retrain.design_mass=1.0", "velocity.masses=[0.0,1.0]")

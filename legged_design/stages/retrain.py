@@ -62,8 +62,8 @@ def payload_recipe(c: DictConfig, cfg: DictConfig, fine_tune: bool, switch: str)
         # up to the design mass at least, and as far as the trained policy's own range (payload beyond it)
         top = max(float(r.design_mass), float(dr.added_mass_range[1]))
         dr.added_mass_range = [0.0, top]
-        dr.added_mass_curriculum = top > 0
-        if dr.added_mass_curriculum_mode == "per_robot":
+        dr.added_mass_curriculum = top > 0 and bool(r.mass_curriculum)
+        if dr.added_mass_curriculum and dr.added_mass_curriculum_mode == "per_robot":
             dr.added_mass_below_fraction = float(r.mass_below_fraction)
             dr.added_mass_above_fraction = float(r.mass_above_fraction)
             if fine_tune:
