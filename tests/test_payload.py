@@ -38,12 +38,17 @@ def test_payload_stage_reports_each_variant_with_seeds_and_commands(make_cfg, tm
     for variant, v in result["variants"].items():
         run = result["runs"][f"{variant}_s0"]
         assert v["capacity_kg"]["per_seed"] == [run["capacity_kg"]]
+        assert v["capacity_kg"]["mean_failed_as_0"] == (run["capacity_kg"] or 0.0)
+        assert v["capacity_kg"]["failed_at_0kg"] == int(run["capacity_kg"] is None)
         for command in ("stand", "walk_0.3", "walk_0.6", "turn_0.5"):
             curve = run["commands"][command]["curve"]
             assert [c["added_mass"] for c in curve] == pytest.approx([0.0, 0.25, 0.5])
             expected = capacity([c["added_mass"] for c in curve], [c["fall_rate"] for c in curve], 0.05)
             assert run["commands"][command]["capacity_kg"] == expected
             assert v["per_command"][command]["fall_rate_at_0kg"]["per_seed"] == [curve[0]["fall_rate"]]
+    d = saved["pea_minus_baseline_kg"]
+    caps = [result["runs"][f"{v}_s0"]["capacity_kg"] or 0.0 for v in ("pea", "baseline")]
+    assert d["pairs"] == 1 and d["per_seed"] == [pytest.approx(caps[0] - caps[1])]
     assert (tmp_path / "run" / "eval" / "payload.png").stat().st_size > 1000
     # a rerun reuses each policy's sweep while checkpoint and protocol match, and sweeps again when not
     cache = tmp_path / "run" / "retrain" / "pea_s0" / "payload_sweep.json"
@@ -64,3 +69,14 @@ def test_paired_log_ratio_pairs_seeds_and_leaves_out_zeros():
     assert mixed["pairs"] == 2 and mixed["ratio"] == pytest.approx(1.0)  # a doubling and a halving cancel
     low, high = mixed["ratio_ci95"]
     assert low < 1.0 < high and low * high == pytest.approx(1.0)  # symmetric on the log scale
+
+
+def test_paired_difference_pairs_every_seed_and_counts_a_failure_as_the_floor():
+    from legged_design.analysis.stats import paired_difference
+
+    r = paired_difference([2.0, None, 3.0, None], [None, 1.0, 1.0, None])
+    assert r["pairs"] == 4 and r["per_seed"] == [2.0, -1.0, 2.0, 0.0]
+    assert (r["wins"], r["ties"], r["losses"]) == (2, 1, 1)
+    assert r["mean"] == pytest.approx(0.75) and r["ci95"][0] < 0.75 < r["ci95"][1]
+    # a constant difference has no spread
+    assert paired_difference([2.0, 3.0], [1.0, 2.0])["ci95"] == pytest.approx([1.0, 1.0])

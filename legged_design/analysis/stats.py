@@ -41,3 +41,23 @@ def paired_log_ratio(treatment: Sequence[float | None], control: Sequence[float 
             "excluded": len(treatment) - n, "ratio": ratio, "ratio_ci95": [low, high],
             "gain_percent": 100.0 * (ratio - 1.0), "gain_percent_ci95": [100.0 * (low - 1.0), 100.0 * (high - 1.0)],
             "per_seed_log_ratio": [float(x) for x in d]}
+
+
+def paired_difference(treatment: Sequence[float | None], control: Sequence[float | None],
+                      missing_as: float = 0.0) -> dict[str, Any]:
+    """Paired comparison of two variants seed by seed on the difference ``treatment_s - control_s``.
+
+    Unlike :func:`paired_log_ratio` every seed pairs up: a missing value (``None``, e.g. a policy that fails
+    already at the lightest payload) counts as ``missing_as`` in both variants alike, so a seed where only the
+    baseline fails is not dropped in the treatment's favour, nor one where only the treatment fails in its
+    disfavour. Mean with its Student-t 95 % interval, and ``wins`` / ``ties`` / ``losses`` of the treatment.
+    """
+    def value(v: float | None) -> float:
+        return missing_as if v is None or not np.isfinite(v) else float(v)
+
+    d = np.array([value(t) - value(c) for t, c in zip(treatment, control, strict=True)], dtype=float)
+    mean, half, n = mean_ci95(d)
+    ci = [mean - half, mean + half] if n > 1 else [float("nan"), float("nan")]
+    return {"method": f"paired Student t on treatment - control over seeds, missing values counted as {missing_as:g}",
+            "pairs": n, "mean": mean, "ci95": ci, "per_seed": [float(x) for x in d],
+            "wins": int((d > 0).sum()), "ties": int((d == 0).sum()), "losses": int((d < 0).sum())}

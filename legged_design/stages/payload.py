@@ -3,8 +3,10 @@
 For each variant and seed of ``retrain``, :func:`legged_design.analysis.payload.payload_sweep` runs every
 (command, mass) pair of ``payload`` (``num_envs`` robots each) in one batch. Seeds give mean ± Student-t 95 % CI
 of the capacities; a seed whose policy fails already at 0 kg counts as ``None`` and is left out of the mean
-(``per_seed`` shows it). PEA against baseline: a paired Student-t interval on the per-seed log ratio of the
-capacities (``pea_over_baseline``, :func:`legged_design.analysis.stats.paired_log_ratio`).
+(``per_seed`` shows it; ``mean_failed_as_0`` counts it as 0 kg instead). PEA against baseline: a paired
+Student-t interval on the per-seed log ratio of the capacities (``pea_over_baseline``,
+:func:`legged_design.analysis.stats.paired_log_ratio`, positive capacities only) and on their difference in kg
+with every seed paired (``pea_minus_baseline_kg``, :func:`legged_design.analysis.stats.paired_difference`).
 Writes ``<run_dir>/eval/payload.json`` and ``payload.png``.
 """
 
@@ -18,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from legged_design.analysis.evaluation import eval_config
 from legged_design.analysis.payload import COMMANDS, mass_grid, payload_sweep
-from legged_design.analysis.stats import mean_ci95, paired_log_ratio
+from legged_design.analysis.stats import mean_ci95, paired_difference, paired_log_ratio
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.errors import ConfigError
 from legged_design.paths import RunPaths
@@ -28,7 +30,10 @@ from legged_design.stages.common import cached_sweep, set_torch_threads, stage_m
 
 def _summary(values: list[float | None]) -> dict[str, Any]:
     mean, ci, n = mean_ci95(np.array([np.nan if v is None else v for v in values], dtype=float))
-    return {"mean": mean, "ci95": ci, "seeds": n, "per_seed": values}
+    # the mean above leaves out the seeds that fail at 0 kg, which flatters a variant with such seeds
+    floor, floor_ci, _ = mean_ci95(np.array([0.0 if v is None else v for v in values], dtype=float))
+    return {"mean": mean, "ci95": ci, "seeds": n, "per_seed": values,
+            "failed_at_0kg": sum(v is None for v in values), "mean_failed_as_0": floor, "ci95_failed_as_0": floor_ci}
 
 
 def policy_payload(train_dir: Path, pc: Any, torch_threads: int = 0) -> dict[str, Any]:
@@ -83,6 +88,8 @@ def evaluate_payload(cfg: DictConfig) -> dict[str, Any]:
         # seed s of PEA against seed s of the baseline (same seed, same budget)
         result["pea_over_baseline"] = paired_log_ratio(variants["pea"]["capacity_kg"]["per_seed"],
                                                        variants["baseline"]["capacity_kg"]["per_seed"])
+        result["pea_minus_baseline_kg"] = paired_difference(variants["pea"]["capacity_kg"]["per_seed"],
+                                                            variants["baseline"]["capacity_kg"]["per_seed"])
         result["pea_over_baseline_per_command"] = {
             c: paired_log_ratio(variants["pea"]["per_command"][c]["capacity_kg"]["per_seed"],
                                 variants["baseline"]["per_command"][c]["capacity_kg"]["per_seed"])
@@ -96,6 +103,9 @@ def evaluate_payload(cfg: DictConfig) -> dict[str, Any]:
         r = result["pea_over_baseline"]
         print(f"[payload] PEA / baseline capacity: ratio {r['ratio']:.3f}, 95 % CI {r['ratio_ci95']} "
               f"({r['pairs']} paired seeds, {r['excluded']} excluded)")
+        d = result["pea_minus_baseline_kg"]
+        print(f"[payload] PEA - baseline capacity (a seed failing at 0 kg counted as 0 kg): {d['mean']:+.2f} kg, "
+              f"95 % CI {d['ci95']}, PEA ahead in {d['wins']} of {d['pairs']} seeds, behind in {d['losses']}")
     return result
 
 
