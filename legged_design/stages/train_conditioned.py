@@ -30,8 +30,9 @@ def conditioned_config(cfg: DictConfig) -> DictConfig:
 
     With ``codesign.conditioned_fine_tune`` it starts from the trained policy (its input layer widened by the
     design term at zero weight: :func:`legged_design.rl.load_initial_weights`) and carries the retraining's
-    payload recipe: per-robot mass levels up to ``retrain.design_mass`` spread from the start, a share
-    ``retrain.mass_below_fraction`` of the episodes below the band.
+    payload recipe (:func:`legged_design.stages.retrain.payload_recipe`): added mass up to
+    ``retrain.design_mass``, on per-robot levels spread from the start or, with ``retrain.mass_curriculum=false``,
+    drawn uniformly for every episode.
     """
     c = spring_config(cfg, "a design-conditioned policy")  # no spring file: the design comes from the draws
     cd = cfg.codesign
