@@ -85,8 +85,7 @@ def test_retrain_variants_change_only_the_spring_the_seed_and_the_recipe(make_cf
     before = _leaves(cfg)
     assert before["env.domain_rand.added_mass_range"] == [0.0, 0.0] and before["control.type"] == law
     recipe = {"env.commands.curriculum": True, "env.commands.max_lin_vel_x": 2.5,
-              "env.domain_rand.added_mass_range": [0.0, 1.5], "env.domain_rand.added_mass_curriculum": True,
-              "env.domain_rand.added_mass_below_fraction": 0.25,
+              "env.domain_rand.added_mass_range": [0.0, 1.5], "env.domain_rand.added_mass_curriculum": False,
               "train.max_iterations": 7, "control.spring_base": law}
     for seed in (0, 5):
         for variant, own in (("pea", {"control.type": "S", "control.spring.theta_file": str(path)}),
@@ -108,11 +107,12 @@ def test_retrain_variants_change_only_the_spring_the_seed_and_the_recipe(make_cf
 
 
 def test_retrain_without_the_mass_curriculum_draws_every_payload_uniformly(make_cfg, tmp_path):
-    """``retrain.mass_curriculum=false``: no levels; each episode's mass is uniform over [0, design mass] from the
-    first reset (the curriculum would start the robots low and hold most of them there)."""
+    """``retrain.mass_curriculum=false`` (the default): no levels; each episode's mass is uniform over
+    [0, design mass] from the first reset (the curriculum would start the robots low and hold most of them there)."""
     path = write_theta(tmp_path)
-    cfg = make_cfg(f"retrain.theta_file={path}", "retrain.design_mass=3.0", "retrain.mass_curriculum=false",
+    cfg = make_cfg(f"retrain.theta_file={path}", "retrain.design_mass=3.0",
                    "env.domain_rand.added_mass_range=[0,0]", "env.num_envs=400")
+    assert cfg.retrain.mass_curriculum is False  # the default
     c = variant_config(cfg, "pea", 0)
     assert c.env.domain_rand.added_mass_range == [0.0, 3.0] and not c.env.domain_rand.added_mass_curriculum
     env = LeggedEnv(c)
@@ -123,6 +123,7 @@ def test_retrain_without_the_mass_curriculum_draws_every_payload_uniformly(make_
     shares = np.histogram(m, bins=3, range=(0.0, 3.0))[0] / len(m)
     np.testing.assert_allclose(shares, 1 / 3, atol=0.1)
     with_levels = LeggedEnv(variant_config(make_cfg(f"retrain.theta_file={path}", "retrain.design_mass=3.0",
+                                                    "retrain.mass_curriculum=true",
                                                     "env.domain_rand.added_mass_range=[0,0]",
                                                     "env.num_envs=4"), "pea", 0))
     assert with_levels.mass_levels is not None

@@ -349,10 +349,10 @@ class RetrainConfig:
     mass_above_fraction: float = 0.0
     """Per-robot mass levels: share of the retraining episodes drawn above the robot's band, up to the range's top
     (``env.domain_rand.added_mass_above_fraction``): practice at the payloads it does not carry yet."""
-    mass_curriculum: bool = True
-    """Grow the added mass with its curriculum (``env.domain_rand.added_mass_curriculum_mode``); ``false``: every
-    episode draws its mass uniformly from 0 to the top of the range (plain domain randomisation), so every payload
-    is trained equally often from the first iteration."""
+    mass_curriculum: bool = False
+    """``false`` (default): every episode draws its mass uniformly from 0 to the top of the range (plain domain
+    randomisation), so every payload is trained equally often from the first iteration; ``true``: grow it with
+    the curriculum of ``env.domain_rand.added_mass_curriculum_mode`` (docs/RESULTS.md, payload capacity)."""
 
 
 @dataclass

@@ -105,7 +105,8 @@ def evaluate_payload(cfg: DictConfig) -> dict[str, Any]:
               f"({r['pairs']} paired seeds, {r['excluded']} excluded)")
         d = result["pea_minus_baseline_kg"]
         print(f"[payload] PEA - baseline capacity (a seed failing at 0 kg counted as 0 kg): {d['mean']:+.2f} kg, "
-              f"95 % CI [{d['ci95'][0]:+.2f}, {d['ci95'][1]:+.2f}], PEA ahead in {d['wins']} of {d['pairs']} seeds, behind in {d['losses']}")
+              f"95 % CI [{d['ci95'][0]:+.2f}, {d['ci95'][1]:+.2f}], PEA ahead in {d['wins']} of {d['pairs']} "
+              f"seeds, behind in {d['losses']}")
     return result
 
 
