@@ -14,8 +14,8 @@ rollout:
 design:
   bo: {budget: 30, num_initial: 10, warmup_steps: 256, num_samples: 128, thinning: 16}
 retrain:
-  # fine-tuned from the trained policy (PEA and baseline alike), with the added mass and the forward-velocity
-  # curriculum: three seeds per variant fit the 90-minute budget only this way (from scratch: retrain.fine_tune=false)
+  # fine-tuned from the trained policy (PEA and baseline alike), with the added mass up to the design mass and the
+  # forward-velocity curriculum: three seeds per variant fit the 90-minute budget only this way (from scratch: retrain.fine_tune=false)
   fine_tune: true
   max_iterations: 200
   seeds: [0, 1, 2]
