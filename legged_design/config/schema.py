@@ -343,12 +343,13 @@ class RetrainConfig:
     fine_tune: bool = False
     """Start from the trained baseline policy (``train/``) instead of from scratch."""
     mass_below_fraction: float = 0.25
-    """Per-robot mass levels: share of the retraining episodes drawn below the robot's band
+    """With ``mass_curriculum`` on per-robot levels: share of the retraining episodes drawn below the robot's band
     (``env.domain_rand.added_mass_below_fraction``), so that policies pushed to heavy payloads keep the light
     ones (docs/RESULTS.md, payload training)."""
     mass_above_fraction: float = 0.0
-    """Per-robot mass levels: share of the retraining episodes drawn above the robot's band, up to the range's top
-    (``env.domain_rand.added_mass_above_fraction``): practice at the payloads it does not carry yet."""
+    """With ``mass_curriculum`` on per-robot levels: share of the retraining episodes drawn above the robot's
+    band, up to the range's top (``env.domain_rand.added_mass_above_fraction``): practice at the payloads it does
+    not carry yet."""
     mass_curriculum: bool = False
     """``false`` (default): every episode draws its mass uniformly from 0 to the top of the range (plain domain
     randomisation), so every payload is trained equally often from the first iteration; ``true``: grow it with

@@ -30,10 +30,15 @@ from legged_design.stages.common import cached_sweep, set_torch_threads, stage_m
 
 def _summary(values: list[float | None]) -> dict[str, Any]:
     mean, ci, n = mean_ci95(np.array([np.nan if v is None else v for v in values], dtype=float))
-    # the mean above leaves out the seeds that fail at 0 kg, which flatters a variant with such seeds
+    return {"mean": mean, "ci95": ci, "seeds": n, "per_seed": values}
+
+
+def _capacity_summary(values: list[float | None]) -> dict[str, Any]:
+    """:func:`_summary` of capacities, plus their mean with the seeds that fail at 0 kg (``None``) counted as
+    0 kg: the plain mean leaves those seeds out, which flatters a variant that has them."""
     floor, floor_ci, _ = mean_ci95(np.array([0.0 if v is None else v for v in values], dtype=float))
-    return {"mean": mean, "ci95": ci, "seeds": n, "per_seed": values,
-            "failed_at_0kg": sum(v is None for v in values), "mean_failed_as_0": floor, "ci95_failed_as_0": floor_ci}
+    return {**_summary(values), "failed_at_0kg": sum(v is None for v in values), "mean_failed_as_0": floor,
+            "ci95_failed_as_0": floor_ci}
 
 
 def policy_payload(train_dir: Path, pc: Any, torch_threads: int = 0) -> dict[str, Any]:
@@ -76,8 +81,8 @@ def evaluate_payload(cfg: DictConfig) -> dict[str, Any]:
     for variant in cfg.retrain.variants:
         seeds = [runs[f"{variant}_s{s}"] for s in cfg.retrain.seeds]
         variants[variant] = {
-            "capacity_kg": _summary([r["capacity_kg"] for r in seeds]),
-            "per_command": {c: {"capacity_kg": _summary([r["commands"][c]["capacity_kg"] for r in seeds]),
+            "capacity_kg": _capacity_summary([r["capacity_kg"] for r in seeds]),
+            "per_command": {c: {"capacity_kg": _capacity_summary([r["commands"][c]["capacity_kg"] for r in seeds]),
                                 "fall_rate_at_0kg": _summary([r["commands"][c]["fall_rate_at_0kg"] for r in seeds])}
                             for c in pc.commands},
         }
