@@ -6,17 +6,36 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from legged_design.errors import InputError
-from legged_design.stages.codesign import compare_methods
+from legged_design.stages.codesign import compare_methods, kept_measurement
 from legged_design.stages.optimize import run_optimize
 from legged_design.stages.rollout import record_rollouts
 from legged_design.stages.train import run_training
 
 
+def test_a_kept_measurement_is_reused_only_for_the_same_checkpoint_design_and_protocol(tmp_path):
+    calls: list[int] = []
+
+    def measure() -> dict[str, float]:
+        calls.append(1)
+        return {"cost": float(len(calls))}
+
+    (tmp_path / "model_9.pt").write_bytes(b"")
+    theta = np.array([1.0, 2.0, 0.5, 0.1, 0.2, -0.3])
+    first = kept_measurement(tmp_path, theta, {"robots": 64}, measure)
+    assert kept_measurement(tmp_path, theta, {"robots": 64}, measure) == first and len(calls) == 1
+    assert kept_measurement(tmp_path, theta + 0.1, {"robots": 64}, measure) == {"cost": 2.0}  # another design
+    assert kept_measurement(tmp_path, theta + 0.1, {"robots": 16}, measure) == {"cost": 3.0}  # another protocol
+    (tmp_path / "model_19.pt").write_bytes(b"")  # the policy trained on: measured again
+    assert kept_measurement(tmp_path, theta + 0.1, {"robots": 16}, measure) == {"cost": 4.0}
+    assert kept_measurement(tmp_path, theta + 0.1, {"robots": 16}, measure) == {"cost": 4.0} and len(calls) == 4
+
+
 @pytest.mark.slow
-def test_compare_fine_tunes_each_design_on_held_out_seeds(make_cfg):
+def test_compare_fine_tunes_each_design_on_held_out_seeds(make_cfg, capsys):
     base = ("rollout.masses=[3.0]", "design.masses=[3.0]", "retrain.design_mass=3.0", "design.bo.model=gp",
             "design.bo.budget=5", "design.bo.num_initial=4", "design.closed_loop.robots=2",
             "design.closed_loop.duration_s=0.3", "design.closed_loop.settle_s=0.1", "codesign.eval_seeds=[7,8]",
@@ -39,3 +58,7 @@ def test_compare_fine_tunes_each_design_on_held_out_seeds(make_cfg):
         assert saved["iterations"] >= 1
     assert set(replay["max_velocity"]) == {"0.0", "3.0"}
     assert result["figure"].endswith("compare.png") and Path(result["figure"]).is_file()
+    capsys.readouterr()
+    again = compare_methods(make_cfg(*base, "codesign.methods=[replay]"))  # a rerun measures nothing again
+    assert capsys.readouterr().out.count("kept measurement") == 2
+    assert again["methods"]["replay"]["closed_loop_J"] == replay["closed_loop_J"]

@@ -409,7 +409,8 @@ class CodesignConfig:
 
     max_rounds: int = 3
     fine_tune_iterations: int = 100
-    """PPO iterations of each round's fine-tune with the current design, at ``retrain.design_mass``."""
+    """PPO iterations of each round's fine-tune with the current design, at ``retrain.design_mass``; also the budget
+    of every fine-tune of the method comparison (``stages/codesign.py``), the same for each method."""
     tolerance: float = 0.05
     """Stop when no parameter moved more than this fraction of its range in the design box."""
     methods: list[str] = field(default_factory=lambda: ["replay", "closed_loop", "codesign_loop"])

@@ -9,14 +9,18 @@ Methods (``codesign.methods``), each a design file at ``retrain.design_mass``:
 - ``codesign_loop``: the co-design loop's design (``codesign_loop/theta.json``, ``make codesign-loop``).
 
 For each method and each held-out seed of ``codesign.eval_seeds`` (seeds no optimisation used) the trained policy
-is fine-tuned with the design by the retraining recipe and budget (``retrain.max_iterations``), into
-``codesign/<method>_s<seed>/``. On fresh robots it then measures the closed-loop J at the design mass (the
-optimiser's J from the simulated motor torque, ``design.closed_loop`` sizes), the payload capacity (``payload``) and
-the maximum forward velocity at 0 kg and the design mass (``velocity``); means with Student-t 95 % intervals over
+is fine-tuned with the design by the retraining recipe, with the same budget for every method
+(``codesign.fine_tune_iterations``, as in each round of the co-design loop), into ``codesign/<method>_s<seed>/``.
+On fresh robots it then measures the closed-loop J at the design mass (the optimiser's J from the simulated motor
+torque, ``design.closed_loop`` sizes), the payload capacity (``payload``) and the maximum forward velocity at 0 kg
+and the design mass (``velocity``); means with Student-t 95 % intervals over
 the seeds. With ``codesign.prediction_designs`` > 0, that many designs of the conditioned BO's history are also
 fine-tuned (first held-out seed) and their fine-tuned J compared with the conditioned policy's J by rank
 (Spearman): how well one conditioned policy predicts what a fine-tuned policy achieves.
 
+Every fine-tune resumes when killed, and each finished measurement is kept beside its policy
+(``codesign_eval.json``, reused while the design and the measuring protocol are unchanged), so a killed comparison
+loses no finished work and subsets of methods or seeds can run side by side before one run gathers them.
 Writes ``codesign/compare.json`` and ``codesign/compare.png``.
 """
 
@@ -93,11 +97,13 @@ def _optimisation_cost(paths: RunPaths, method: str, design_file: Path) -> dict[
 
 
 def fine_tune(cfg: DictConfig, design_file: Path, seed: int, stage: str) -> Path:
-    """Fine-tune the trained policy with a design by the retraining recipe; returns the run directory."""
+    """Fine-tune the trained policy with a design by the retraining recipe for ``codesign.fine_tune_iterations``;
+    returns the run directory."""
     c = copy.deepcopy(cfg)
     with open_dict(c):
         c.retrain.theta_file = str(design_file.resolve())
         c.retrain.fine_tune = True
+        c.retrain.max_iterations = int(cfg.codesign.fine_tune_iterations)
     run_training(variant_config(c, "pea", seed), stage=stage)
     return RunPaths.of(cfg).stage_dir(stage)
 
@@ -111,6 +117,33 @@ def _closed_loop_j(cfg: DictConfig, run_dir: Path, theta: np.ndarray, mass: floa
                              command=tuple(cfg.rollout.command), torque_limit=recording_torque_limit(cfg),
                              fall_penalty=float(cl.fall_penalty))
     return part["design"]
+
+
+EVAL_FILE = "codesign_eval.json"
+
+
+def _protocol(cfg: DictConfig, parts: tuple[str, ...]) -> dict[str, Any]:
+    """The settings a measurement depends on: a kept measurement is reused only while they are unchanged."""
+    table = {"closed_loop": cfg.design.closed_loop, "objective": cfg.design.objective, "payload": cfg.payload,
+             "velocity": cfg.velocity, "command": cfg.rollout.command, "design_mass": cfg.retrain.design_mass}
+    return {k: OmegaConf.to_container(v) if OmegaConf.is_config(v) else v for k, v in table.items() if k in parts}
+
+
+def kept_measurement(run_dir: Path, theta: np.ndarray, protocol: dict[str, Any],
+                     measure: Any) -> dict[str, Any]:
+    """``measure()`` for the policy in ``run_dir`` with design ``theta``, or its kept result when one was made of the
+    same checkpoint with the same design and protocol."""
+    path = run_dir / EVAL_FILE
+    key = {"checkpoint": resolve_checkpoint("", run_dir, "codesign").name, "theta": [float(x) for x in theta],
+           "protocol": json.loads(json.dumps(protocol))}
+    if path.is_file():
+        kept = json.loads(path.read_text())
+        if {k: kept.get(k) for k in key} == key:
+            print(f"[codesign] {run_dir.name}: kept measurement {path}")
+            return kept["result"]
+    result = measure()
+    write_json(path, {**key, "result": result})
+    return result
 
 
 def _summary(values: list[float | None]) -> dict[str, Any]:
@@ -140,12 +173,16 @@ def compare_methods(cfg: DictConfig) -> dict[str, Any]:
             name = f"{method}_s{int(seed)}"
             print(f"[codesign] {name}: fine-tune with {design_file}")
             d = fine_tune(cfg, design_file, int(seed), f"codesign/{name}")
-            seeds[name] = {
-                "closed_loop": _closed_loop_j(cfg, d, theta, mass),
-                "payload_capacity_kg": policy_payload(d, cfg.payload, int(cfg.train.torch_threads))["capacity_kg"],
-                "max_velocity": {k: v["max_velocity"] for k, v in
-                                 velocity_sweep(d, vc, int(cfg.train.torch_threads))["masses"].items()},
-            }
+
+            def measure(d: Path = d, theta: np.ndarray = theta) -> dict[str, Any]:
+                threads = int(cfg.train.torch_threads)
+                return {"closed_loop": _closed_loop_j(cfg, d, theta, mass),
+                        "payload_capacity_kg": policy_payload(d, cfg.payload, threads)["capacity_kg"],
+                        "max_velocity": {k: v["max_velocity"] for k, v in
+                                         velocity_sweep(d, vc, threads)["masses"].items()}}
+
+            seeds[name] = kept_measurement(d, theta, _protocol(cfg, ("closed_loop", "objective", "payload",
+                                                                    "velocity", "command", "design_mass")), measure)
         methods[method] = {
             "theta": theta_to_dict(theta), "design_file": str(design_file),
             **_optimisation_cost(paths, method, design_file),
@@ -187,8 +224,10 @@ def prediction_quality(cfg: DictConfig, mass: float, count: int, seed: int, out_
         theta = np.asarray(rec["theta"], dtype=np.float64)
         design_file.write_text(json.dumps(theta_to_dict(theta), indent=2))
         d = fine_tune(cfg, design_file, seed, f"codesign/prediction/design_{i}")
-        rows.append({"theta": theta.tolist(), "conditioned_J": float(rec["cost"]),
-                     "fine_tuned_J": float(_closed_loop_j(cfg, d, theta, mass)["cost"])})
+        part = kept_measurement(d, theta, _protocol(cfg, ("closed_loop", "objective", "command", "design_mass")),
+                                lambda d=d, theta=theta: _closed_loop_j(cfg, d, theta, mass))
+        rows.append({"theta": theta.tolist(), "conditioned_J": float(rec["cost"]), "fine_tuned_J": float(part["cost"]),
+                     "fine_tuned_fall_rate": float(part["fall_rate"])})
     rho = spearmanr([r["conditioned_J"] for r in rows], [r["fine_tuned_J"] for r in rows]).statistic \
         if len(rows) >= 3 else float("nan")
     return {"spearman": float(rho), "designs": len(rows), "rows": rows}
