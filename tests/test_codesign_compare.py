@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from legged_design.errors import InputError
-from legged_design.stages.codesign import compare_methods, kept_measurement
+from legged_design.stages.codesign import claimed, compare_methods, kept_measurement
 from legged_design.stages.optimize import run_optimize
 from legged_design.stages.rollout import record_rollouts
 from legged_design.stages.train import run_training
@@ -32,6 +32,15 @@ def test_a_kept_measurement_is_reused_only_for_the_same_checkpoint_design_and_pr
     (tmp_path / "model_19.pt").write_bytes(b"")  # the policy trained on: measured again
     assert kept_measurement(tmp_path, theta + 0.1, {"robots": 16}, measure) == {"cost": 4.0}
     assert kept_measurement(tmp_path, theta + 0.1, {"robots": 16}, measure) == {"cost": 4.0} and len(calls) == 4
+
+
+def test_a_policy_claimed_by_one_comparison_is_left_to_it_by_another(tmp_path):
+    lock = tmp_path / "codesign" / "replay_s100.lock"
+    with claimed(lock) as first:
+        with claimed(lock) as second:  # a second open file: what a comparison run beside this one would see
+            assert first and not second
+    with claimed(lock) as again:  # released when the first run is done with it
+        assert again
 
 
 @pytest.mark.slow

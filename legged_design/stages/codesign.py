@@ -26,8 +26,11 @@ Writes ``codesign/compare.json`` and ``codesign/compare.png``.
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import fcntl
 import json
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -122,6 +125,23 @@ def _closed_loop_j(cfg: DictConfig, run_dir: Path, theta: np.ndarray, mass: floa
 EVAL_FILE = "codesign_eval.json"
 
 
+@contextlib.contextmanager
+def claimed(lock_file: Path) -> Iterator[bool]:
+    """Hold ``lock_file`` while a fine-tune and its measurement run; ``False`` when another run holds it, so that
+    comparisons started side by side share the work instead of training the same policy twice."""
+    lock_file.parent.mkdir(parents=True, exist_ok=True)
+    with lock_file.open("w") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            yield False
+            return
+        try:
+            yield True
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
 def _protocol(cfg: DictConfig, parts: tuple[str, ...]) -> dict[str, Any]:
     """The settings a measurement depends on: a kept measurement is reused only while they are unchanged."""
     table = {"closed_loop": cfg.design.closed_loop, "objective": cfg.design.objective, "payload": cfg.payload,
@@ -171,18 +191,25 @@ def compare_methods(cfg: DictConfig) -> dict[str, Any]:
         seeds: dict[str, Any] = {}
         for seed in cc.eval_seeds:
             name = f"{method}_s{int(seed)}"
-            print(f"[codesign] {name}: fine-tune with {design_file}")
-            d = fine_tune(cfg, design_file, int(seed), f"codesign/{name}")
+            with claimed(out_root / f"{name}.lock") as mine:
+                if not mine:
+                    print(f"[codesign] {name}: another run is fine-tuning it; left out here")
+                    continue
+                print(f"[codesign] {name}: fine-tune with {design_file}")
+                d = fine_tune(cfg, design_file, int(seed), f"codesign/{name}")
 
-            def measure(d: Path = d, theta: np.ndarray = theta) -> dict[str, Any]:
-                threads = int(cfg.train.torch_threads)
-                return {"closed_loop": _closed_loop_j(cfg, d, theta, mass),
-                        "payload_capacity_kg": policy_payload(d, cfg.payload, threads)["capacity_kg"],
-                        "max_velocity": {k: v["max_velocity"] for k, v in
-                                         velocity_sweep(d, vc, threads)["masses"].items()}}
+                def measure(d: Path = d, theta: np.ndarray = theta) -> dict[str, Any]:
+                    threads = int(cfg.train.torch_threads)
+                    return {"closed_loop": _closed_loop_j(cfg, d, theta, mass),
+                            "payload_capacity_kg": policy_payload(d, cfg.payload, threads)["capacity_kg"],
+                            "max_velocity": {k: v["max_velocity"] for k, v in
+                                             velocity_sweep(d, vc, threads)["masses"].items()}}
 
-            seeds[name] = kept_measurement(d, theta, _protocol(cfg, ("closed_loop", "objective", "payload",
-                                                                    "velocity", "command", "design_mass")), measure)
+                seeds[name] = kept_measurement(d, theta, _protocol(cfg, ("closed_loop", "objective", "payload",
+                                                                        "velocity", "command", "design_mass")),
+                                               measure)
+        if not seeds:
+            continue
         methods[method] = {
             "theta": theta_to_dict(theta), "design_file": str(design_file),
             **_optimisation_cost(paths, method, design_file),
@@ -217,20 +244,24 @@ def prediction_quality(cfg: DictConfig, mass: float, count: int, seed: int, out_
         raise MissingDesignError(f"codesign.prediction_designs needs the conditioned closed-loop BO history "
                                  f"{history}; run it first or set codesign.prediction_designs=0")
     recs = [json.loads(line) for line in history.read_text().splitlines() if line.strip()][:count]
-    rows = []
+    rows, pending = [], []
     for i, rec in enumerate(recs):
-        design_file = out_root / "prediction" / f"design_{i}.json"
-        design_file.parent.mkdir(parents=True, exist_ok=True)
-        theta = np.asarray(rec["theta"], dtype=np.float64)
-        design_file.write_text(json.dumps(theta_to_dict(theta), indent=2))
-        d = fine_tune(cfg, design_file, seed, f"codesign/prediction/design_{i}")
-        part = kept_measurement(d, theta, _protocol(cfg, ("closed_loop", "objective", "command", "design_mass")),
-                                lambda d=d, theta=theta: _closed_loop_j(cfg, d, theta, mass))
-        rows.append({"theta": theta.tolist(), "conditioned_J": float(rec["cost"]), "fine_tuned_J": float(part["cost"]),
-                     "fine_tuned_fall_rate": float(part["fall_rate"])})
+        with claimed(out_root / "prediction" / f"design_{i}.lock") as mine:
+            if not mine:
+                print(f"[codesign] prediction design {i}: another run is fine-tuning it; left out here")
+                pending.append(i)
+                continue
+            design_file = out_root / "prediction" / f"design_{i}.json"
+            theta = np.asarray(rec["theta"], dtype=np.float64)
+            design_file.write_text(json.dumps(theta_to_dict(theta), indent=2))
+            d = fine_tune(cfg, design_file, seed, f"codesign/prediction/design_{i}")
+            part = kept_measurement(d, theta, _protocol(cfg, ("closed_loop", "objective", "command", "design_mass")),
+                                    lambda d=d, theta=theta: _closed_loop_j(cfg, d, theta, mass))
+        rows.append({"theta": theta.tolist(), "conditioned_J": float(rec["cost"]),
+                     "fine_tuned_J": float(part["cost"]), "fine_tuned_fall_rate": float(part["fall_rate"])})
     rho = spearmanr([r["conditioned_J"] for r in rows], [r["fine_tuned_J"] for r in rows]).statistic \
         if len(rows) >= 3 else float("nan")
-    return {"spearman": float(rho), "designs": len(rows), "rows": rows}
+    return {"spearman": float(rho), "designs": len(rows), "rows": rows, "pending": pending}
 
 
 def plot_compare(result: dict[str, Any], path: Path) -> Path:
