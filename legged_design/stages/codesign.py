@@ -265,21 +265,34 @@ def prediction_quality(cfg: DictConfig, mass: float, count: int, seed: int, out_
 
 
 def plot_compare(result: dict[str, Any], path: Path) -> Path:
-    """Closed-loop J per method (mean ± 95 % CI, seeds as dots) and the conditioned policy's predictions."""
+    """Per method: closed-loop J, payload capacity and maximum velocity after fine-tuning (mean ± 95 % CI, seeds as
+    dots); and the conditioned policy's predictions against the fine-tuned J."""
     from legged_design.analysis.plots import plt, save_figure  # sets the headless backend first
 
     pred = result.get("conditioned_policy_prediction")
-    fig, axes = plt.subplots(1, 2 if pred else 1, figsize=(10 if pred else 5, 4), squeeze=False)
-    ax = axes[0][0]
-    for i, m in enumerate(result["methods"].values()):
-        j = m["closed_loop_J"]
-        ax.bar(i, j["mean"], yerr=np.nan_to_num(j["ci95"]), color="tab:green", alpha=0.6, capsize=4)
-        ax.plot([i] * len(j["per_seed"]), j["per_seed"], "k.")
-    ax.set_xticks(range(len(result["methods"])), list(result["methods"]))
-    ax.set_ylabel("closed-loop J after fine-tuning")
-    ax.set_title(f"+{result['design_mass']:g} kg, held-out seeds {result['eval_seeds']}", fontsize=9)
+    methods = result["methods"]
+    panels: list[tuple[str, list[dict[str, Any]]]] = [
+        ("closed-loop J after fine-tuning", [m["closed_loop_J"] for m in methods.values()]),
+        ("payload capacity [kg]", [m["payload_capacity_kg"] for m in methods.values()]),
+    ]
+    if methods:
+        for mass in next(iter(methods.values()))["max_velocity"]:
+            panels.append((f"max. velocity at +{float(mass):g} kg [m/s]",
+                           [m["max_velocity"][mass] for m in methods.values()]))
+    n = len(panels) + (1 if pred else 0)
+    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.8), squeeze=False)
+    for ax, (label, stats) in zip(axes[0], panels, strict=False):
+        for i, st in enumerate(stats):
+            seeds = [np.nan if v is None else v for v in st["per_seed"]]
+            ax.bar(i, np.nan_to_num(st["mean"]), yerr=np.nan_to_num(st["ci95"]), color=f"C{i}", alpha=0.55,
+                   capsize=4)
+            ax.plot([i] * len(seeds), seeds, "k.")
+        ax.set_xticks(range(len(methods)), list(methods), fontsize=8)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0][0].set_title(f"+{result['design_mass']:g} kg, held-out seeds {result['eval_seeds']}", fontsize=9)
     if pred:
-        ax = axes[0][1]
+        ax = axes[0][-1]
         ax.plot([r["conditioned_J"] for r in pred["rows"]], [r["fine_tuned_J"] for r in pred["rows"]], "o")
         ax.set_xlabel("J with the conditioned policy")
         ax.set_ylabel("J after fine-tuning with the design")
