@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from legged_design.errors import InputError
-from legged_design.stages.codesign import claimed, compare_methods, kept_measurement
+from legged_design.stages.codesign import _summary, claimed, compare_methods, kept_measurement, versus_replay
 from legged_design.stages.optimize import run_optimize
 from legged_design.stages.rollout import record_rollouts
 from legged_design.stages.train import run_training
@@ -41,6 +41,23 @@ def test_a_policy_claimed_by_one_comparison_is_left_to_it_by_another(tmp_path):
             assert first and not second
     with claimed(lock) as again:  # released when the first run is done with it
         assert again
+
+
+def _method(name: str, js: dict[int, float]) -> dict:
+    return {"closed_loop_J": _summary(list(js.values())),
+            "per_seed": {f"{name}_s{s}": {"closed_loop": {"cost": j}} for s, j in js.items()}}
+
+
+def test_a_method_is_paired_with_replay_seed_by_seed_and_the_goal_needs_the_cis_apart():
+    replay = _method("replay", {100: 10.0, 101: 10.2, 102: 10.4})
+    better = _method("closed_loop", {102: 8.32, 100: 8.0, 101: 8.16})  # 20 % below in every seed, listed out of order
+    v = versus_replay(better, replay, [100, 101, 102])
+    assert v["J_ratio_paired"]["pairs"] == 3 and v["J_ratio_paired"]["ratio"] == pytest.approx(0.8)
+    assert v["ten_percent_below_with_cis_apart"]
+    noisy = _method("closed_loop", {100: 4.0, 101: 12.0, 102: 8.0})  # 22 % below on average, but the CIs overlap
+    assert not versus_replay(noisy, replay, [100, 101, 102])["ten_percent_below_with_cis_apart"]
+    missing = _method("codesign_loop", {100: 8.0, 101: 8.16})  # a seed not measured yet is left out of the pairs
+    assert versus_replay(missing, replay, [100, 101, 102])["J_ratio_paired"]["pairs"] == 2
 
 
 @pytest.mark.slow

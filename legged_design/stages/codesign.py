@@ -38,7 +38,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from legged_design.analysis.closed_loop import closed_loop_check, load_train_config
-from legged_design.analysis.stats import mean_ci95
+from legged_design.analysis.stats import mean_ci95, paired_log_ratio
 from legged_design.config.design import ObjectiveConfig
 from legged_design.config.schema import recording_torque_limit
 from legged_design.design.params import theta_to_dict
@@ -220,6 +220,10 @@ def compare_methods(cfg: DictConfig) -> dict[str, Any]:
                              next(iter(seeds.values()))["max_velocity"]},
             "per_seed": seeds,
         }
+    if "replay" in methods:
+        for method, m in methods.items():
+            if method != "replay":
+                m["versus_replay"] = versus_replay(m, methods["replay"], [int(s) for s in cc.eval_seeds])
     result: dict[str, Any] = {"design_mass": mass, "eval_seeds": list(cc.eval_seeds), "methods": methods}
     if int(cc.prediction_designs) > 0:
         result["conditioned_policy_prediction"] = prediction_quality(cfg, mass, int(cc.prediction_designs),
@@ -230,7 +234,30 @@ def compare_methods(cfg: DictConfig) -> dict[str, Any]:
         j = m["closed_loop_J"]
         print(f"[codesign] {method}: closed-loop J {j['mean']:.3f} ± {j['ci95']:.3f} over {j['seeds']} seeds, "
               f"{m['evaluations']} evaluations, {m['wall_s']:.0f} s of BO")
+        if "versus_replay" in m:
+            v = m["versus_replay"]["J_ratio_paired"]
+            print(f"[codesign] {method} / replay J: {v['ratio']:.3f}, 95 % CI [{v['ratio_ci95'][0]:.3f}, "
+                  f"{v['ratio_ci95'][1]:.3f}] ({v['pairs']} paired seeds); 10 % below with the CIs apart: "
+                  f"{m['versus_replay']['ten_percent_below_with_cis_apart']}")
+    pred = result.get("conditioned_policy_prediction")
+    if pred:
+        print(f"[codesign] conditioned policy's J against the fine-tuned J: Spearman {pred['spearman']:.3f} over "
+              f"{pred['designs']} designs" + (f" ({len(pred['pending'])} left to another run)" if pred["pending"]
+                                               else ""))
     return result
+
+
+def versus_replay(method: dict[str, Any], replay: dict[str, Any], seeds: list[int]) -> dict[str, Any]:
+    """A method's fine-tuned J against the replay design's, seed by seed (the same held-out seed trains both), and
+    whether it meets the goal: a mean J at least 10 % below the replay design's with the two 95 % intervals apart."""
+    def by_seed(m: dict[str, Any]) -> list[float | None]:
+        js = {name.rsplit("_s", 1)[1]: v["closed_loop"]["cost"] for name, v in m["per_seed"].items()}
+        return [js.get(str(s)) for s in seeds]
+
+    j, r = method["closed_loop_J"], replay["closed_loop_J"]
+    apart = bool(np.isfinite(j["ci95"]) and np.isfinite(r["ci95"]) and j["mean"] + j["ci95"] < r["mean"] - r["ci95"])
+    return {"J_ratio_paired": paired_log_ratio(by_seed(method), by_seed(replay)),
+            "ten_percent_below_with_cis_apart": bool(j["mean"] <= 0.9 * r["mean"] and apart)}
 
 
 def prediction_quality(cfg: DictConfig, mass: float, count: int, seed: int, out_root: Path) -> dict[str, Any]:
