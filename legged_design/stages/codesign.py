@@ -215,6 +215,8 @@ def compare_methods(cfg: DictConfig) -> dict[str, Any]:
             **_optimisation_cost(paths, method, design_file),
             "closed_loop_J": _summary([s["closed_loop"]["cost"] for s in seeds.values()]),
             "fall_rate": _summary([s["closed_loop"]["fall_rate"] for s in seeds.values()]),
+            # J without its fall penalty: what the springs change in the robots that walk
+            "walking_J": _summary([s["closed_loop"]["cost_walking"] for s in seeds.values()]),
             "payload_capacity_kg": _summary([s["payload_capacity_kg"] for s in seeds.values()]),
             "max_velocity": {m: _summary([s["max_velocity"][m] for s in seeds.values()]) for m in
                              next(iter(seeds.values()))["max_velocity"]},
