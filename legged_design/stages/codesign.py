@@ -264,7 +264,9 @@ def versus_replay(method: dict[str, Any], replay: dict[str, Any], seeds: list[in
 
 def prediction_quality(cfg: DictConfig, mass: float, count: int, seed: int, out_root: Path) -> dict[str, Any]:
     """Spearman rank correlation of the conditioned policy's J and the fine-tuned J over ``count`` designs of the
-    conditioned closed-loop BO's history (in the order evaluated: the Latin hypercube first)."""
+    conditioned closed-loop BO's history, taken at evenly spaced ranks of the conditioned J (its best and worst
+    included): the Latin-hypercube points alone are mostly designs on which every robot falls, whose order says
+    nothing about the designs BO picks from."""
     from scipy.stats import spearmanr
 
     paths = RunPaths.of(cfg)
@@ -272,9 +274,13 @@ def prediction_quality(cfg: DictConfig, mass: float, count: int, seed: int, out_
     if not history.is_file():
         raise MissingDesignError(f"codesign.prediction_designs needs the conditioned closed-loop BO history "
                                  f"{history}; run it first or set codesign.prediction_designs=0")
-    recs = [json.loads(line) for line in history.read_text().splitlines() if line.strip()][:count]
+    history_recs = [json.loads(line) for line in history.read_text().splitlines() if line.strip()]
+    costs = np.array([float(r["cost"]) for r in history_recs])
+    ranks = np.unique(np.round(np.linspace(0, len(costs) - 1, min(count, len(costs)))).astype(int))
+    picked = np.argsort(costs, kind="stable")[ranks]
     rows, pending = [], []
-    for i, rec in enumerate(recs):
+    for i in (int(j) for j in picked):  # named by the design's index in the history
+        rec = history_recs[i]
         with claimed(out_root / "prediction" / f"design_{i}.lock") as mine:
             if not mine:
                 print(f"[codesign] prediction design {i}: another run is fine-tuning it; left out here")
@@ -286,7 +292,7 @@ def prediction_quality(cfg: DictConfig, mass: float, count: int, seed: int, out_
             d = fine_tune(cfg, design_file, seed, f"codesign/prediction/design_{i}")
             part = kept_measurement(d, theta, _protocol(cfg, ("closed_loop", "objective", "command", "design_mass")),
                                     lambda d=d, theta=theta: _closed_loop_j(cfg, d, theta, mass))
-        rows.append({"theta": theta.tolist(), "conditioned_J": float(rec["cost"]),
+        rows.append({"history_index": i, "theta": theta.tolist(), "conditioned_J": float(rec["cost"]),
                      "fine_tuned_J": float(part["cost"]), "fine_tuned_fall_rate": float(part["fall_rate"])})
     rho = spearmanr([r["conditioned_J"] for r in rows], [r["fine_tuned_J"] for r in rows]).statistic \
         if len(rows) >= 3 else float("nan")
