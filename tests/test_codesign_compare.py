@@ -10,7 +10,14 @@ import numpy as np
 import pytest
 
 from legged_design.errors import InputError
-from legged_design.stages.codesign import _summary, claimed, compare_methods, kept_measurement, versus_replay
+from legged_design.stages.codesign import (
+    _summary,
+    claimed,
+    compare_methods,
+    kept_measurement,
+    prediction_picks,
+    versus_replay,
+)
 from legged_design.stages.optimize import run_optimize
 from legged_design.stages.rollout import record_rollouts
 from legged_design.stages.train import run_training
@@ -41,6 +48,14 @@ def test_a_policy_claimed_by_one_comparison_is_left_to_it_by_another(tmp_path):
             assert first and not second
     with claimed(lock) as again:  # released when the first run is done with it
         assert again
+
+
+def test_the_prediction_designs_span_the_conditioned_j_from_best_to_worst():
+    costs = [5.0, 1.0, 9.0, 3.0, 7.0, 2.0, 8.0, 4.0, 6.0]  # history order; 1.0 at index 1 is the best
+    assert prediction_picks(costs, 3) == [1, 0, 2]  # best (1.0), median (5.0), worst (9.0)
+    assert sorted(prediction_picks(costs, 20)) == list(range(9))  # more designs asked than evaluated: all, once
+    picks = prediction_picks(costs, 5)
+    assert [costs[i] for i in picks] == sorted(costs[i] for i in picks) and len(set(picks)) == 5
 
 
 def _method(name: str, js: dict[int, float]) -> dict:

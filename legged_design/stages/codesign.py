@@ -262,6 +262,12 @@ def versus_replay(method: dict[str, Any], replay: dict[str, Any], seeds: list[in
             "ten_percent_below_with_cis_apart": bool(j["mean"] <= 0.9 * r["mean"] and apart)}
 
 
+def prediction_picks(costs: list[float], count: int) -> list[int]:
+    """Indices of ``count`` designs at evenly spaced ranks of ``costs``, best first and worst last."""
+    ranks = np.unique(np.round(np.linspace(0, len(costs) - 1, min(count, len(costs)))).astype(int))
+    return [int(i) for i in np.argsort(np.asarray(costs), kind="stable")[ranks]]
+
+
 def prediction_quality(cfg: DictConfig, mass: float, count: int, seed: int, out_root: Path) -> dict[str, Any]:
     """Spearman rank correlation of the conditioned policy's J and the fine-tuned J over ``count`` designs of the
     conditioned closed-loop BO's history, taken at evenly spaced ranks of the conditioned J (its best and worst
@@ -275,11 +281,8 @@ def prediction_quality(cfg: DictConfig, mass: float, count: int, seed: int, out_
         raise MissingDesignError(f"codesign.prediction_designs needs the conditioned closed-loop BO history "
                                  f"{history}; run it first or set codesign.prediction_designs=0")
     history_recs = [json.loads(line) for line in history.read_text().splitlines() if line.strip()]
-    costs = np.array([float(r["cost"]) for r in history_recs])
-    ranks = np.unique(np.round(np.linspace(0, len(costs) - 1, min(count, len(costs)))).astype(int))
-    picked = np.argsort(costs, kind="stable")[ranks]
     rows, pending = [], []
-    for i in (int(j) for j in picked):  # named by the design's index in the history
+    for i in prediction_picks([float(r["cost"]) for r in history_recs], count):  # named by the history index
         rec = history_recs[i]
         with claimed(out_root / "prediction" / f"design_{i}.lock") as mine:
             if not mine:
