@@ -60,7 +60,7 @@ def test_the_prediction_designs_span_the_conditioned_j_from_best_to_worst():
 
 def _method(name: str, js: dict[int, float]) -> dict:
     return {"closed_loop_J": _summary(list(js.values())),
-            "per_seed": {f"{name}_s{s}": {"closed_loop": {"cost": j}} for s, j in js.items()}}
+            "per_seed": {f"{name}_s{s}": {"closed_loop": {"cost": j, "cost_walking": j - 1.0}} for s, j in js.items()}}
 
 
 def test_a_method_is_paired_with_replay_seed_by_seed_and_the_goal_needs_the_cis_apart():
@@ -69,6 +69,7 @@ def test_a_method_is_paired_with_replay_seed_by_seed_and_the_goal_needs_the_cis_
     v = versus_replay(better, replay, [100, 101, 102])
     assert v["J_ratio_paired"]["pairs"] == 3 and v["J_ratio_paired"]["ratio"] == pytest.approx(0.8)
     assert v["ten_percent_below_with_cis_apart"]
+    assert v["walking_J_ratio_paired"]["ratio"] == pytest.approx((7.0 * 7.16 * 7.32 / (9.0 * 9.2 * 9.4)) ** (1 / 3))
     noisy = _method("closed_loop", {100: 4.0, 101: 12.0, 102: 8.0})  # 22 % below on average, but the CIs overlap
     assert not versus_replay(noisy, replay, [100, 101, 102])["ten_percent_below_with_cis_apart"]
     missing = _method("codesign_loop", {100: 8.0, 101: 8.16})  # a seed not measured yet is left out of the pairs

@@ -241,6 +241,9 @@ def compare_methods(cfg: DictConfig) -> dict[str, Any]:
             print(f"[codesign] {method} / replay J: {v['ratio']:.3f}, 95 % CI [{v['ratio_ci95'][0]:.3f}, "
                   f"{v['ratio_ci95'][1]:.3f}] ({v['pairs']} paired seeds); 10 % below with the CIs apart: "
                   f"{m['versus_replay']['ten_percent_below_with_cis_apart']}")
+            w = m["versus_replay"]["walking_J_ratio_paired"]
+            print(f"[codesign] {method} / replay walking J: {w['ratio']:.3f}, 95 % CI [{w['ratio_ci95'][0]:.3f}, "
+                  f"{w['ratio_ci95'][1]:.3f}]")
     pred = result.get("conditioned_policy_prediction")
     if pred:
         print(f"[codesign] conditioned policy's J against the fine-tuned J: Spearman {pred['spearman']:.3f} over "
@@ -252,13 +255,16 @@ def compare_methods(cfg: DictConfig) -> dict[str, Any]:
 def versus_replay(method: dict[str, Any], replay: dict[str, Any], seeds: list[int]) -> dict[str, Any]:
     """A method's fine-tuned J against the replay design's, seed by seed (the same held-out seed trains both), and
     whether it meets the goal: a mean J at least 10 % below the replay design's with the two 95 % intervals apart."""
-    def by_seed(m: dict[str, Any]) -> list[float | None]:
-        js = {name.rsplit("_s", 1)[1]: v["closed_loop"]["cost"] for name, v in m["per_seed"].items()}
+    def by_seed(m: dict[str, Any], key: str) -> list[float | None]:
+        js = {name.rsplit("_s", 1)[1]: v["closed_loop"].get(key) for name, v in m["per_seed"].items()}
         return [js.get(str(s)) for s in seeds]
 
     j, r = method["closed_loop_J"], replay["closed_loop_J"]
     apart = bool(np.isfinite(j["ci95"]) and np.isfinite(r["ci95"]) and j["mean"] + j["ci95"] < r["mean"] - r["ci95"])
-    return {"J_ratio_paired": paired_log_ratio(by_seed(method), by_seed(replay)),
+    return {"J_ratio_paired": paired_log_ratio(by_seed(method, "cost"), by_seed(replay, "cost")),
+            # the same without the fall penalty: the springs' effect on the robots that walk
+            "walking_J_ratio_paired": paired_log_ratio(by_seed(method, "cost_walking"),
+                                                       by_seed(replay, "cost_walking")),
             "ten_percent_below_with_cis_apart": bool(j["mean"] <= 0.9 * r["mean"] and apart)}
 
 
