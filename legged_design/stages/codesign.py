@@ -309,14 +309,15 @@ def prediction_quality(cfg: DictConfig, mass: float, count: int, seed: int, out_
 
 
 def plot_compare(result: dict[str, Any], path: Path) -> Path:
-    """Per method: closed-loop J, payload capacity and maximum velocity after fine-tuning (mean ± 95 % CI, seeds as
-    dots); and the conditioned policy's predictions against the fine-tuned J."""
+    """Per method: closed-loop J with and without its fall penalty, payload capacity and maximum velocity after
+    fine-tuning (mean ± 95 % CI, seeds as dots); and the conditioned policy's predictions against the fine-tuned J."""
     from legged_design.analysis.plots import plt, save_figure  # sets the headless backend first
 
     pred = result.get("conditioned_policy_prediction")
     methods = result["methods"]
     panels: list[tuple[str, list[dict[str, Any]]]] = [
         ("closed-loop J after fine-tuning", [m["closed_loop_J"] for m in methods.values()]),
+        ("walking J (no fall penalty)", [m["walking_J"] for m in methods.values()]),
         ("payload capacity [kg]", [m["payload_capacity_kg"] for m in methods.values()]),
     ]
     if methods:
