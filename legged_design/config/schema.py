@@ -418,7 +418,8 @@ class CodesignConfig:
     eval_seeds: list[int] = field(default_factory=lambda: [100, 101, 102])
     """Held-out seeds of the comparison's fine-tunes (no optimisation used them)."""
     prediction_designs: int = 8
-    """Designs of the conditioned BO's history fine-tuned to rate its predictions (Spearman); 0: none."""
+    """Designs of the conditioned BO's history (at evenly spaced ranks of their J) fine-tuned to rate its
+    predictions (Spearman); 0: none."""
     map_resolution: int = 5
     """Points per axis of the design-conditioned policy's map over each group's (K, q0) (``make conditioned-map``)."""
     map_robots: int = 8
