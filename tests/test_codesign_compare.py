@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from legged_design.analysis.stats import seed_summary
 from legged_design.errors import InputError
 from legged_design.stages.codesign import (
-    _summary,
     claimed,
     compare_methods,
     kept_measurement,
@@ -59,7 +59,7 @@ def test_the_prediction_designs_span_the_conditioned_j_from_best_to_worst():
 
 
 def _method(name: str, js: dict[int, float]) -> dict:
-    return {"closed_loop_J": _summary(list(js.values())),
+    return {"closed_loop_J": seed_summary(list(js.values())),
             "per_seed": {f"{name}_s{s}": {"closed_loop": {"cost": j, "cost_walking": j - 1.0}} for s, j in js.items()}}
 
 

@@ -23,6 +23,13 @@ def mean_ci95(x: np.ndarray) -> tuple[float, float, int]:
     return float(x.mean()), float(half), len(x)
 
 
+def seed_summary(values: Sequence[float | None]) -> dict[str, Any]:
+    """Mean and Student-t 95 % half-width over seeds (``None``: no value for that seed, left out), with the
+    per-seed values as given."""
+    mean, ci, n = mean_ci95(np.array([np.nan if v is None else v for v in values], dtype=float))
+    return {"mean": mean, "ci95": ci, "seeds": n, "per_seed": list(values)}
+
+
 def paired_log_ratio(treatment: Sequence[float | None], control: Sequence[float | None]) -> dict[str, Any]:
     """Paired comparison of two variants seed by seed on the log scale.
 

@@ -18,9 +18,9 @@ the seeds. With ``codesign.prediction_designs`` > 0, that many designs of the co
 fine-tuned (first held-out seed) and their fine-tuned J compared with the conditioned policy's J by rank
 (Spearman): how well one conditioned policy predicts what a fine-tuned policy achieves.
 
-Every fine-tune resumes when killed, and each finished measurement is kept beside its policy
-(``codesign_eval.json``, reused while the design and the measuring protocol are unchanged), so a killed comparison
-loses no finished work and subsets of methods or seeds can run side by side before one run gathers them.
+Every fine-tune resumes when killed, and each finished measurement is kept beside its policy (``codesign_eval.json``,
+reused while the checkpoint, the design and the measuring protocol are unchanged), so a killed comparison loses no
+finished work and subsets of methods or seeds can run side by side before one run gathers them.
 Writes ``codesign/compare.json`` and ``codesign/compare.png``.
 """
 
@@ -38,7 +38,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from legged_design.analysis.closed_loop import closed_loop_check, load_train_config
-from legged_design.analysis.stats import mean_ci95, paired_log_ratio
+from legged_design.analysis.stats import paired_log_ratio, seed_summary
 from legged_design.config.design import ObjectiveConfig
 from legged_design.config.schema import recording_torque_limit
 from legged_design.design.params import theta_to_dict
@@ -166,11 +166,6 @@ def kept_measurement(run_dir: Path, theta: np.ndarray, protocol: dict[str, Any],
     return result
 
 
-def _summary(values: list[float | None]) -> dict[str, Any]:
-    mean, ci, n = mean_ci95(np.array([np.nan if v is None else v for v in values], dtype=float))
-    return {"mean": mean, "ci95": ci, "seeds": n, "per_seed": values}
-
-
 def compare_methods(cfg: DictConfig) -> dict[str, Any]:
     paths = RunPaths.of(cfg)
     cc = cfg.codesign
@@ -213,12 +208,12 @@ def compare_methods(cfg: DictConfig) -> dict[str, Any]:
         methods[method] = {
             "theta": theta_to_dict(theta), "design_file": str(design_file),
             **_optimisation_cost(paths, method, design_file),
-            "closed_loop_J": _summary([s["closed_loop"]["cost"] for s in seeds.values()]),
-            "fall_rate": _summary([s["closed_loop"]["fall_rate"] for s in seeds.values()]),
+            "closed_loop_J": seed_summary([s["closed_loop"]["cost"] for s in seeds.values()]),
+            "fall_rate": seed_summary([s["closed_loop"]["fall_rate"] for s in seeds.values()]),
             # J without its fall penalty: what the springs change in the robots that walk
-            "walking_J": _summary([s["closed_loop"]["cost_walking"] for s in seeds.values()]),
-            "payload_capacity_kg": _summary([s["payload_capacity_kg"] for s in seeds.values()]),
-            "max_velocity": {m: _summary([s["max_velocity"][m] for s in seeds.values()]) for m in
+            "walking_J": seed_summary([s["closed_loop"]["cost_walking"] for s in seeds.values()]),
+            "payload_capacity_kg": seed_summary([s["payload_capacity_kg"] for s in seeds.values()]),
+            "max_velocity": {m: seed_summary([s["max_velocity"][m] for s in seeds.values()]) for m in
                              next(iter(seeds.values()))["max_velocity"]},
             "per_seed": seeds,
         }

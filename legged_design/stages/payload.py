@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from legged_design.analysis.evaluation import eval_config
 from legged_design.analysis.payload import COMMANDS, mass_grid, payload_sweep
-from legged_design.analysis.stats import mean_ci95, paired_difference, paired_log_ratio
+from legged_design.analysis.stats import mean_ci95, paired_difference, paired_log_ratio, seed_summary
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.errors import ConfigError
 from legged_design.paths import RunPaths
@@ -28,16 +28,11 @@ from legged_design.rl import load_policy, resolve_checkpoint
 from legged_design.stages.common import cached_sweep, set_torch_threads, stage_main, write_json
 
 
-def _summary(values: list[float | None]) -> dict[str, Any]:
-    mean, ci, n = mean_ci95(np.array([np.nan if v is None else v for v in values], dtype=float))
-    return {"mean": mean, "ci95": ci, "seeds": n, "per_seed": values}
-
-
 def _capacity_summary(values: list[float | None]) -> dict[str, Any]:
-    """:func:`_summary` of capacities, plus their mean with the seeds that fail at 0 kg (``None``) counted as
-    0 kg: the plain mean leaves those seeds out, which flatters a variant that has them."""
+    """``seed_summary`` of capacities, plus their mean with the seeds that fail at 0 kg (``None``) counted as 0 kg:
+    the plain mean leaves those seeds out, which flatters a variant that has them."""
     floor, floor_ci, _ = mean_ci95(np.array([0.0 if v is None else v for v in values], dtype=float))
-    return {**_summary(values), "failed_at_0kg": sum(v is None for v in values), "mean_failed_as_0": floor,
+    return {**seed_summary(values), "failed_at_0kg": sum(v is None for v in values), "mean_failed_as_0": floor,
             "ci95_failed_as_0": floor_ci}
 
 
@@ -83,7 +78,7 @@ def evaluate_payload(cfg: DictConfig) -> dict[str, Any]:
         variants[variant] = {
             "capacity_kg": _capacity_summary([r["capacity_kg"] for r in seeds]),
             "per_command": {c: {"capacity_kg": _capacity_summary([r["commands"][c]["capacity_kg"] for r in seeds]),
-                                "fall_rate_at_0kg": _summary([r["commands"][c]["fall_rate_at_0kg"] for r in seeds])}
+                                "fall_rate_at_0kg": seed_summary([r["commands"][c]["fall_rate_at_0kg"] for r in seeds])}
                             for c in pc.commands},
         }
     protocol = OmegaConf.to_container(pc, resolve=True)
