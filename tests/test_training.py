@@ -38,6 +38,22 @@ def test_two_iterations_write_a_checkpoint_and_resume(make_cfg):
     assert run_training(cfg)["iterations"] == 3
 
 
+def test_a_finished_run_is_returned_without_building_an_environment(make_cfg, monkeypatch):
+    import legged_design.stages.train as train_stage
+
+    cfg = make_cfg("train.max_iterations=2")
+    trained = run_training(cfg)
+
+    def no_env(*args, **kwargs):
+        raise AssertionError("an environment was built for a finished run")
+
+    monkeypatch.setattr(train_stage, "LeggedEnv", no_env)
+    assert run_training(cfg) == trained
+    cfg.train.max_iterations = 3  # something left to train: the environment is needed again
+    with pytest.raises(AssertionError, match="environment was built"):
+        run_training(cfg)
+
+
 @pytest.mark.slow  # video and ONNX / TorchScript export
 def test_play_evaluates_and_exports_matching_onnx(make_cfg):
     cfg = make_cfg("train.max_iterations=1", "play.video=true")

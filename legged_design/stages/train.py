@@ -58,6 +58,11 @@ def run_training(cfg: DictConfig, stage: str = "train") -> dict[str, Any]:
     saved_config = log_dir / "config.yaml"
     if cfg.train.resume and checkpoints(log_dir):
         check_resume_config(cfg, log_dir)
+        finished = _finished_summary(log_dir, int(cfg.train.max_iterations))
+        if finished is not None:
+            # no environment is built for a run with nothing left to do (gathering stages call this per policy)
+            print(f"[{stage}] already trained for {finished['iterations']} iterations; nothing to do")
+            return finished
 
     env = LeggedEnv(cfg)
     runner = OnPolicyRunner(env, runner_config(cfg.train), log_dir=str(log_dir), device="cpu")
@@ -128,6 +133,19 @@ def run_training(cfg: DictConfig, stage: str = "train") -> dict[str, Any]:
     write_json(summary_path, summary)
     print(f"[{stage}] done: {summary['iterations']} iterations, {summary['env_steps']} env steps, "
           f"{wall:.0f} s")
+    return summary
+
+
+def _finished_summary(log_dir: Path, max_iterations: int) -> dict[str, Any] | None:
+    """The kept ``summary.json`` of a run that trained ``max_iterations`` or more and whose final checkpoint is
+    the newest one on disk; ``None`` when anything is left to train (or to check on resuming)."""
+    summary_path = log_dir / "summary.json"
+    if not summary_path.is_file():
+        return None
+    summary = json.loads(summary_path.read_text())
+    final = log_dir / f"model_{max_iterations - 1}.pt"
+    if int(summary.get("iterations", 0)) < max_iterations or checkpoints(log_dir)[-1] != final:
+        return None
     return summary
 
 
