@@ -137,6 +137,12 @@ def evaluate_velocity(cfg: DictConfig) -> dict[str, Any]:
         parts = [f"{v}: {row[v]['max_velocity_mean']:.3f} ± {row[v]['ci95']:.3f} m/s" for v in cfg.retrain.variants]
         print(f"[velocity] +{row['added_mass']:g} kg: " + ", ".join(parts)
               + (f", gain {row['gain_percent']:+.1f} %" if np.isfinite(row.get("gain_percent", np.nan)) else ""))
+        lr = row.get("log_ratio_paired")
+        if lr and lr["pairs"] > 1:
+            lo, hi = lr["ratio_ci95"]
+            print(f"[velocity] +{row['added_mass']:g} kg, PEA / baseline paired over seeds: ratio {lr['ratio']:.3f}, "
+                  f"95 % CI [{lo:.3f}, {hi:.3f}] (Student t on the log ratio, {lr['pairs']} pairs, "
+                  f"{lr['excluded']} excluded)")
         for variant in cfg.retrain.variants:
             if "envelope_off" in row[variant]:
                 o = row[variant]["envelope_off"]
