@@ -48,6 +48,9 @@ domain_rand:
   added_mass_step: 0.5
   added_mass_promote_terms: [tracking_lin_vel, tracking_ang_vel]   # promoted only if it also turned as asked
   added_mass_init_max: 1.0
+  # a quarter of the episodes draw from anywhere below the level's top: without it the robots promoted to
+  # 1-3 kg leave the light payloads untrained, and the policy falls at 0 kg
+  added_mass_below_fraction: 0.25
   push_robots: true
   push_interval_s: 8.0
   max_push_vel_xy: 0.3
