@@ -252,3 +252,18 @@ def test_closed_loop_bo_on_the_design_conditioned_policy_resumes_without_lost_or
     assert [json.loads(line)["index"] for line in resumed] == list(range(5))
     doc = json.loads(theta_file.read_text())
     assert doc["evaluations"] == 5 and doc["objective"]["policy_kind"] == "conditioned"
+
+
+def test_the_cot_turning_point_counts_a_mass_only_pea_walks_as_pea_below():
+    from legged_design.stages.cot import turning_point
+
+    nan = float("nan")
+    masses = [0.0, 1.0, 2.0, 3.0]
+    # PEA above at 0 kg, below at 1 kg, the baseline falls (no COT) from 2 kg: PEA is below from 1 kg on
+    assert turning_point(masses, [0.3, 0.1, 0.2, 0.4], [0.2, 0.2, nan, nan]) == 1.0
+    # PEA falls at 3 kg where the baseline walks: no mass from which PEA stays below
+    assert turning_point(masses, [0.3, 0.1, 0.2, nan], [0.2, 0.2, 0.3, 0.5]) is None
+    # neither walks at 3 kg: that mass decides nothing
+    assert turning_point(masses, [0.3, 0.1, 0.2, nan], [0.2, 0.2, 0.3, nan]) == 1.0
+    # PEA above the baseline at the heaviest mass both walk
+    assert turning_point(masses, [0.1, 0.1, 0.4, nan], [0.2, 0.2, 0.3, nan]) is None

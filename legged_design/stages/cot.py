@@ -68,11 +68,19 @@ def cot_sweep(train_dir: Path, cc: Any, torch_threads: int = 0) -> dict[str, Any
 
 
 def turning_point(masses: list[float], pea: list[float], baseline: list[float]) -> float | None:
-    """Lowest mass from which PEA stays below the baseline at every heavier mass (None if never)."""
-    below = [np.isfinite(p) and np.isfinite(b) and p < b for p, b in zip(pea, baseline, strict=True)]
-    for i, m in enumerate(masses):
+    """Lowest mass from which PEA stays below the baseline at every heavier mass (None if never).
+
+    A mass where PEA walks (finite COT) and the baseline does not counts as PEA below: a robot that cannot walk
+    there has no finite cost of transport. A mass where PEA does not walk counts against it, and masses where
+    neither walks are left out.
+    """
+    cells = [(float(m), np.isfinite(p), np.isfinite(b), p, b)
+             for m, p, b in zip(masses, pea, baseline, strict=True)]
+    cells = [c for c in cells if c[1] or c[2]]
+    below = [p_ok and (not b_ok or p < b) for _, p_ok, b_ok, p, b in cells]
+    for i, c in enumerate(cells):
         if all(below[i:]):
-            return float(m)
+            return c[0]
     return None
 
 
