@@ -1,5 +1,5 @@
 # @package _global_
-# Sized for a 2-core CPU: the whole pipeline in well under 90 minutes.
+# Sized for a 2-core CPU (aim: the whole pipeline within 90 minutes; measured wall time in docs/RESULTS.md).
 preset: quick
 env:
   num_envs: 1024
