@@ -74,13 +74,11 @@ def turning_point(masses: list[float], pea: list[float], baseline: list[float]) 
     there has no finite cost of transport. A mass where PEA does not walk counts against it, and masses where
     neither walks are left out.
     """
-    cells = [(float(m), np.isfinite(p), np.isfinite(b), p, b)
-             for m, p, b in zip(masses, pea, baseline, strict=True)]
-    cells = [c for c in cells if c[1] or c[2]]
-    below = [p_ok and (not b_ok or p < b) for _, p_ok, b_ok, p, b in cells]
-    for i, c in enumerate(cells):
-        if all(below[i:]):
-            return c[0]
+    decided = [(float(m), bool(np.isfinite(p) and not p >= b))  # p < b, or b not finite (NaN compares False)
+               for m, p, b in zip(masses, pea, baseline, strict=True) if np.isfinite(p) or np.isfinite(b)]
+    for i, (m, _) in enumerate(decided):
+        if all(below for _, below in decided[i:]):
+            return m
     return None
 
 
