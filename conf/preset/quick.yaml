@@ -10,6 +10,7 @@ rollout:
   num_envs: 50
   duration_s: 10.0
   fine_tune_iterations: 100   # one policy per added mass, 1 -> 2 -> 3 kg (the 0 kg policy falls at +1 kg)
+  spring_continuation: true   # +2 and +3 kg walk with the spring designed for the lighter mass (statics: no gait without)
   force: true   # the quick budget's per-mass policies may fall above rollout.max_fall_rate; such files are marked forced
 design:
   bo: {budget: 30, num_initial: 10, warmup_steps: 256, num_samples: 128, thinning: 16}

@@ -315,6 +315,10 @@ class RolloutConfig:
     fine_tune_iterations: int = 0
     """0: record the trained policy at every mass. N > 0: one policy per added mass, fine-tuned N iterations at
     that fixed mass, each from the next lighter mass's policy (``rollouts/policy_mass_<m>/``)."""
+    spring_continuation: bool = False
+    """With ``fine_tune_iterations`` > 0: every mass after the lightest positive one is fine-tuned and recorded
+    with the spring designed (replay BO, run first) for the next lighter mass, its ``tau`` then the joint torque,
+    motor plus spring. For masses the motors alone cannot carry in the learned gait (``make statics``)."""
     max_fall_rate: float = 0.05
     """A roll-out whose robots fall more often than this is refused: springs designed on the torques of a falling
     robot fit the falls, not the gait."""

@@ -1,6 +1,6 @@
 """Roll-out files: the interface between the roll-out stage and the design stage.
 
-A roll-out of the trained policy (recorded WITHOUT springs) lives in ``runs/<name>/rollouts/mass_<m>.npz``
+A roll-out of a trained policy lives in ``runs/<name>/rollouts/mass_<m>.npz``
 (:meth:`legged_design.paths.RunPaths.rollout`) with a JSON provenance sidecar ``mass_<m>.json``. The ``.npz`` holds
 
 =========================  ===============  ==========================================================
@@ -8,12 +8,14 @@ key                        shape / type     meaning
 =========================  ===============  ==========================================================
 ``q``                      (R, T, 6) float  joint positions [rad] at the START of physics step k
 ``qd``                     (R, T, 6) float  joint velocities [rad/s] at the start of step k
-``tau``                    (R, T, 6) float  motor torque [N m] applied during step k (piecewise constant)
+``tau``                    (R, T, 6) float  joint torque [N m] during step k (piecewise constant): the motor's,
+                                            plus the spring's when one was fitted while recording
 ``dt``                     scalar > 0       seconds between samples
 ``joint_names``            (6,) str         must equal ``FL_HAA FL_HFE FL_KFE FR_HAA FR_HFE FR_KFE``
 ``added_mass``             scalar           kg added to the base
 ``valid``                  (R, T) bool      False after a robot fell (samples excluded); default all True
 ``fell``                   (R,) bool        robot fell during the roll-out; default ``~valid.all(1)``
+``tau_spring``             (R, T, 6)        optional: the share of ``tau`` a fitted spring gave (absent: none)
 ``contact``                (R, T, 2)        optional foot contacts (left, right)
 ``base_lin_vel``           (R, T, 3)        optional base linear velocity
 ``base_ang_vel``           (R, T, 3)        optional base angular velocity
@@ -46,7 +48,7 @@ from legged_design.jsonio import to_builtin
 
 REQUIRED_FIELDS: tuple[str, ...] = ("q", "qd", "tau", "dt", "joint_names", "added_mass")
 #: Optional per-sample channels and their trailing width.
-OPTIONAL_CHANNELS: dict[str, int] = {"contact": 2, "base_lin_vel": 3, "base_ang_vel": 3}
+OPTIONAL_CHANNELS: dict[str, int] = {"tau_spring": NUM_JOINTS, "contact": 2, "base_lin_vel": 3, "base_ang_vel": 3}
 OPTIONAL_SCALARS: tuple[str, ...] = ("torque_limit_recorded", "motor_torque_limit")
 
 
@@ -85,6 +87,12 @@ class Rollout:
         self.dt = float(self.dt)
         self.added_mass = float(self.added_mass)
         self.joint_names = tuple(str(n) for n in self.joint_names)
+
+    @property
+    def motor_tau(self) -> np.ndarray:
+        """The motors' share of ``tau``: all of it unless a spring was fitted while recording."""
+        spring = self.extras.get("tau_spring")
+        return self.tau if spring is None else self.tau - np.asarray(spring, dtype=np.float64)
 
     @property
     def num_robots(self) -> int:

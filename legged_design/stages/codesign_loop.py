@@ -21,62 +21,27 @@ from __future__ import annotations
 
 import copy
 import json
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf import DictConfig, OmegaConf
 
-from legged_design.analysis.closed_loop import spring_config
-from legged_design.analysis.evaluation import eval_config, run_policy, tracking_summary
 from legged_design.config.design import DesignConfig, validate_design_config
-from legged_design.config.schema import recording_torque_limit
 from legged_design.design.params import DesignBounds, theta_to_dict
 from legged_design.design.rollout_file import RolloutFormatError, load_rollout, save_rollout
-from legged_design.envs.legged_env import LeggedEnv
 from legged_design.envs.springs import read_theta_file
 from legged_design.errors import ConfigError
 from legged_design.paths import RunPaths
-from legged_design.rl import load_policy, resolve_checkpoint
+from legged_design.rl import resolve_checkpoint
 from legged_design.stages.common import seed_everything, set_torch_threads, stage_main, write_json
 from legged_design.stages.optimize import optimize_rollout
-from legged_design.stages.rollout import file_sha256, rollout_arrays
+from legged_design.stages.rollout import file_sha256, fixed_mass_fine_tune_config, record_with_spring
 from legged_design.stages.train import run_training
 
 
 def design_move(bounds: DesignBounds, theta_a: np.ndarray, theta_b: np.ndarray) -> float:
     """Largest change of one parameter between two designs, as a fraction of its range in the box."""
     return float(np.max(np.abs(bounds.to_unit(np.asarray(theta_b)) - bounds.to_unit(np.asarray(theta_a)))))
-
-
-def _fine_tune_config(cfg: DictConfig, design_file: Path, mass: float, init: Path, iterations: int) -> DictConfig:
-    c = spring_config(cfg, "the co-design loop", design_file)
-    with open_dict(c):
-        c.env.domain_rand.added_mass_range = [mass, mass]
-        c.env.domain_rand.added_mass_curriculum = False
-        c.train.max_iterations = int(iterations)
-        c.train.init_checkpoint = str(Path(init).resolve())
-    return c
-
-
-def _record_with_spring(cfg: DictConfig, train_cfg: DictConfig, checkpoint: Path, mass: float, path: Path,
-                        design_file: Path) -> dict[str, Any]:
-    """Roll out ``checkpoint`` with its spring at ``mass``; the file's ``tau`` is the joint torque (motor + spring)."""
-    rc = cfg.rollout
-    limit = recording_torque_limit(cfg)
-    env = LeggedEnv(eval_config(train_cfg, int(rc.num_envs), rc.duration_s + rc.settle_s, torque_limit=limit))
-    _, policy = load_policy(env, train_cfg.train, checkpoint)
-    run = run_policy(env, policy, list(rc.command), mass, float(rc.duration_s), float(rc.settle_s),
-                     record_substeps=True)
-    run.substeps["tau"] = run.substeps["tau"] + run.substeps["tau_spring"]
-    arrays = rollout_arrays(run, env.robot.joint_names, bool(rc.record_every_substep), limit,
-                            float(train_cfg.control.torque_limit))
-    tracking = tracking_summary(run, limit)
-    meta = {"checkpoint": str(checkpoint), "checkpoint_sha256": file_sha256(checkpoint), "seed": int(cfg.seed),
-            "command": list(rc.command), "added_mass": mass, "tracking": tracking,
-            "tau": f"joint torque: motor + the spring of {design_file}", "spring_design": str(design_file)}
-    save_rollout(path, arrays, meta)
-    return tracking
 
 
 def run_codesign_loop(cfg: DictConfig) -> dict[str, Any]:
@@ -107,7 +72,8 @@ def run_codesign_loop(cfg: DictConfig) -> dict[str, Any]:
         if not design_in.is_file():
             design_in.write_text(json.dumps(theta_to_dict(theta), indent=2))
         # 1. fine-tune with the current design (run_training resumes a killed run)
-        c = _fine_tune_config(cfg, design_in, mass, checkpoint, int(cc.fine_tune_iterations))
+        c = fixed_mass_fine_tune_config(cfg, mass, checkpoint, int(cc.fine_tune_iterations), design_in,
+                                        purpose="the co-design loop")
         stage = str((rd / "policy").relative_to(paths.root))
         summary_file = rd / "policy" / "summary.json"
         if not (summary_file.is_file()
@@ -121,8 +87,12 @@ def run_codesign_loop(cfg: DictConfig) -> dict[str, Any]:
             load_rollout(rollout)
         except RolloutFormatError:
             print(f"[codesign-loop] round {k}: roll-out with the spring at +{mass:g} kg -> {rollout}")
-            _record_with_spring(cfg, OmegaConf.load(rd / "policy" / "config.yaml"), checkpoint, mass, rollout,
-                                design_in)
+            arrays, tracking = record_with_spring(cfg, OmegaConf.load(rd / "policy" / "config.yaml"),
+                                                  checkpoint, mass)
+            save_rollout(rollout, arrays, {
+                "checkpoint": str(checkpoint), "checkpoint_sha256": file_sha256(checkpoint), "seed": int(cfg.seed),
+                "command": list(cfg.rollout.command), "added_mass": mass, "tracking": tracking,
+                "tau": f"joint torque: motor + the spring of {design_in}", "spring_design": str(design_in)})
         # 3. replay BO on the new gait (resumes from its history)
         result = optimize_rollout(rollout, copy.deepcopy(design), rd / "design", cost_maps=False)
         new_theta = np.asarray(result.theta, dtype=np.float64)

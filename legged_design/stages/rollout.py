@@ -1,9 +1,17 @@
-"""Stage ``rollout``: record the trained policy (no springs) at each added base mass.
+"""Stage ``rollout``: record the trained policy at each added base mass.
 
 For every mass in ``rollout.masses``, ``rollout.num_envs`` robots walk with ``rollout.command`` for
 ``rollout.duration_s`` after ``rollout.settle_s``, with the motor limit the policy was trained with (or
 ``rollout.torque_limit``, e.g. relaxed to 10 N·m to record what the policy asks for); the fraction of samples at
 or above the real limit is reported.
+
+With ``rollout.fine_tune_iterations`` > 0 each mass gets its own policy, fine-tuned at that fixed mass from the
+next lighter mass's policy (``rollouts/policy_mass_<m>/``). With ``rollout.spring_continuation`` as well, every
+mass after the lightest positive one is fine-tuned and recorded **with the spring designed for the next lighter
+mass** (its replay BO runs here first): in the crouched gait a policy learns, the motors alone cannot hold single
+support much beyond +1 kg (``make statics``), so without a spring there is no walking gait at the heavy masses to
+design on. Such a file stores the joint torque, motor plus spring (``tau``), and the spring's share
+(``tau_spring``); the replay objective swaps that spring for each candidate, as in the co-design loop.
 
 Writes ``<run_dir>/rollouts/mass_<m>.npz`` (format: :mod:`legged_design.design.rollout_file`) with a JSON
 sidecar (checkpoint, its SHA-256, configuration, seed), ``summary.json`` and ``torque_distributions.png``.
@@ -22,10 +30,11 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from legged_design.analysis.evaluation import PolicyRun, eval_config, run_policy, tracking_summary
+from legged_design.config.design import DesignConfig
 from legged_design.config.schema import recording_torque_limit
 from legged_design.design.rollout_file import RolloutFormatError, load_rollout, read_sidecar, save_rollout
 from legged_design.envs.legged_env import LeggedEnv
-from legged_design.errors import InputError
+from legged_design.errors import ConfigError, InputError
 from legged_design.paths import RunPaths
 from legged_design.rl import load_policy, resolve_checkpoint
 from legged_design.stages.common import seed_everything, set_torch_threads, stage_main, write_json
@@ -36,18 +45,25 @@ def file_sha256(path: Path) -> str:
 
 
 def rollout_arrays(run: PolicyRun, joint_names: tuple[str, ...], substep: bool, torque_limit: float,
-                   motor_limit: float) -> dict[str, Any]:
+                   motor_limit: float, with_spring: bool = False) -> dict[str, Any]:
     """Turn a :class:`PolicyRun` (recorded per substep) into the roll-out file's arrays, (robots, samples, …).
 
-    At the policy rate (``substep=False``) a sample is one policy step: q and qd at its start and the motor
-    torque averaged over its substeps (energy integrals then only approximate the exact substep sums).
+    At the policy rate (``substep=False``) a sample is one policy step: q and qd at its start and the torque
+    averaged over its substeps (energy integrals then only approximate the exact substep sums). With
+    ``with_spring`` the robot walked with a parallel spring: ``tau`` is the joint torque, motor plus spring, and
+    ``tau_spring`` the spring's share (the replay objective swaps that spring for each candidate).
     """
     s = run.substeps
     repeat = s["q"].shape[0] // run.alive.shape[0]
     q, qd, tau, dt = s["q"], s["qd"], s["tau"], float(s["dt_substep"])
+    spring = s["tau_spring"] if with_spring else None
+    if with_spring:
+        tau = tau + spring
     if not substep:
         q, qd = q[::repeat], qd[::repeat]
         tau = tau.reshape(-1, repeat, *tau.shape[1:]).mean(axis=1)
+        if spring is not None:
+            spring = spring.reshape(-1, repeat, *spring.shape[1:]).mean(axis=1)
         dt, repeat = dt * repeat, 1
 
     def per_sample(x: np.ndarray) -> np.ndarray:
@@ -55,92 +71,158 @@ def rollout_arrays(run: PolicyRun, joint_names: tuple[str, ...], substep: bool, 
 
     valid = per_sample(run.alive)
     swap = lambda x: np.swapaxes(x, 0, 1)  # noqa: E731 - (T, N, …) -> (N, T, …)
-    return {
+    arrays = {
         "q": swap(q), "qd": swap(qd), "tau": swap(tau), "dt": dt,
         "joint_names": np.asarray(joint_names), "added_mass": float(run.added_mass[0]),
         "valid": swap(valid), "fell": run.fell,
         "base_lin_vel": swap(per_sample(run.base_lin_vel)), "base_ang_vel": swap(per_sample(run.base_ang_vel)),
         "torque_limit_recorded": torque_limit, "motor_torque_limit": motor_limit,
     }
+    if spring is not None:
+        arrays["tau_spring"] = swap(spring)
+    return arrays
 
 
-def policies_per_mass(cfg: DictConfig) -> dict[float, Path]:
-    """The checkpoint that walks at each mass of ``rollout.masses``: the trained policy, or with
-    ``rollout.fine_tune_iterations`` > 0 one fine-tuned at that fixed mass (trained here if missing). Masses are
-    fine-tuned in increasing order, each from the policy of the next lighter mass: a curriculum over the masses."""
-    paths, rc = RunPaths.of(cfg), cfg.rollout
-    base = resolve_checkpoint(str(rc.checkpoint), paths.train, "train")
-    masses = sorted({float(m) for m in rc.masses})
-    if int(rc.fine_tune_iterations) <= 0:
-        return dict.fromkeys(masses, base)
+def fixed_mass_fine_tune_config(cfg: DictConfig, mass: float, init: Path, iterations: int,
+                                design_file: Path | None = None, purpose: str = "a spring-continued roll-out"
+                                ) -> DictConfig:
+    """The training configuration that fine-tunes ``init`` for ``iterations`` at the fixed added ``mass``, with
+    the spring of ``design_file`` (control type S on the configured motor law) when given."""
+    from legged_design.analysis.closed_loop import spring_config
+
+    c = spring_config(cfg, purpose, design_file) if design_file is not None else copy.deepcopy(cfg)
+    with open_dict(c):
+        c.env.domain_rand.added_mass_range = [mass, mass]
+        c.env.domain_rand.added_mass_curriculum = False
+        c.train.max_iterations = int(iterations)
+        c.train.init_checkpoint = str(Path(init).resolve())
+    return c
+
+
+def _trained_spring(policy_dir: Path) -> str:
+    """The spring design file a training directory was trained with ('' for none)."""
+    saved = OmegaConf.load(policy_dir / "config.yaml")
+    return str(saved.control.spring.theta_file) if str(saved.control.type) == "S" else ""
+
+
+def mass_policy(cfg: DictConfig, mass: float, init: Path, spring: Path | None) -> Path:
+    """The checkpoint of the policy fine-tuned at ``mass`` from ``init`` (with the spring of ``spring``), trained
+    here when missing or unfinished (:func:`~legged_design.stages.train.run_training` resumes)."""
     from legged_design.stages.train import run_training
 
-    policies, previous = {}, base
-    for m in masses:
-        if m <= 0.0:
-            policies[m] = base
-            continue
-        d = paths.mass_policy(m)
-        summary = d / "summary.json"
-        done = summary.is_file() and json.loads(summary.read_text())["iterations"] >= int(rc.fine_tune_iterations)
-        if not done:  # (re)enter the fine-tuning; run_training resumes from its checkpoints
-            c = copy.deepcopy(cfg)
-            with open_dict(c):
-                c.env.domain_rand.added_mass_range = [m, m]
-                c.env.domain_rand.added_mass_curriculum = False
-                c.train.max_iterations = int(rc.fine_tune_iterations)
-                c.train.init_checkpoint = str(previous)
-            print(f"[rollout] policy for +{m:g} kg: fine-tuned from {previous} -> {d}")
-            run_training(c, stage=str(d.relative_to(paths.root)))
-        previous = policies[m] = resolve_checkpoint("", d, "rollout")
-    return policies
+    paths, rc = RunPaths.of(cfg), cfg.rollout
+    d = paths.mass_policy(mass)
+    summary = d / "summary.json"
+    want = str(Path(spring).resolve()) if spring is not None else ""
+    if (d / "config.yaml").is_file() and _trained_spring(d) != want:
+        raise InputError(f"{d} was fine-tuned with spring {_trained_spring(d) or 'none'!r}, this roll-out asks "
+                         f"for {want or 'none'!r} (rollout.spring_continuation); delete {d} to fine-tune again")
+    done = summary.is_file() and json.loads(summary.read_text())["iterations"] >= int(rc.fine_tune_iterations)
+    if not done:  # (re)enter the fine-tuning; run_training resumes from its checkpoints
+        c = fixed_mass_fine_tune_config(cfg, mass, init, int(rc.fine_tune_iterations), spring)
+        with_what = f" with the spring of {spring}" if spring is not None else ""
+        print(f"[rollout] policy for +{mass:g} kg: fine-tuned from {init}{with_what} -> {d}")
+        run_training(c, stage=str(d.relative_to(paths.root)))
+    return resolve_checkpoint("", d, "rollout")
+
+
+def design_for_continuation(cfg: DictConfig, mass: float) -> Path:
+    """The replay design at ``mass`` (``design/mass_<m>/theta.json``), optimised on its roll-out first; the BO
+    resumes from its history, so a finished one returns at once and the optimize stage later skips it."""
+    from legged_design.stages.optimize import optimize_rollout
+
+    paths = RunPaths.of(cfg)
+    design: DesignConfig = OmegaConf.to_object(cfg.design)
+    design.bo.seed = int(cfg.seed)
+    design.added_mass = float(mass)
+    print(f"[rollout] spring continuation: the +{mass:g} kg design before the next mass")
+    optimize_rollout(paths.rollout(mass), design, paths.design_run(mass, int(cfg.seed)))
+    return paths.theta(mass, int(cfg.seed))
+
+
+def record_with_spring(cfg: DictConfig, train_cfg: DictConfig, checkpoint: Path,
+                       mass: float) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Roll out ``checkpoint`` (trained by ``train_cfg``, control type S) with its spring at ``mass``: the
+    roll-out arrays, whose ``tau`` is the joint torque (motor + spring), and the tracking summary."""
+    rc = cfg.rollout
+    limit = recording_torque_limit(cfg)
+    env = LeggedEnv(eval_config(train_cfg, int(rc.num_envs), rc.duration_s + rc.settle_s, torque_limit=limit))
+    _, policy = load_policy(env, train_cfg.train, checkpoint)
+    run = run_policy(env, policy, list(rc.command), mass, float(rc.duration_s), float(rc.settle_s),
+                     record_substeps=True)
+    arrays = rollout_arrays(run, env.robot.joint_names, bool(rc.record_every_substep), limit,
+                            float(train_cfg.control.torque_limit), with_spring=True)
+    return arrays, tracking_summary(run, limit)
 
 
 def record_rollouts(cfg: DictConfig) -> dict[str, Any]:
+    """Record every mass of ``rollout.masses`` in increasing order (see the module docstring)."""
     paths = RunPaths.of(cfg)
     rc = cfg.rollout
     seed_everything(int(cfg.seed))
     set_torch_threads(int(cfg.train.torch_threads))
+    fine_tune = int(rc.fine_tune_iterations) > 0
+    if rc.spring_continuation and not fine_tune:
+        raise ConfigError("rollout.spring_continuation=true fine-tunes each mass with the lighter mass's spring; "
+                          "set rollout.fine_tune_iterations > 0 (e.g. 100) or rollout.spring_continuation=false")
     motor_limit = float(cfg.control.torque_limit)
     limit = recording_torque_limit(cfg)
-    env = LeggedEnv(eval_config(cfg, rc.num_envs, rc.duration_s + rc.settle_s, torque_limit=limit))
-    summary: dict[str, Any] = {"masses": {}, "policy_per_mass": int(rc.fine_tune_iterations) > 0}
-    policies = policies_per_mass(cfg)
-    for mass in rc.masses:
-        checkpoint = policies[float(mass)]
+    env: LeggedEnv | None = None  # the no-spring recording environment, built when first needed
+    summary: dict[str, Any] = {"masses": {}, "policy_per_mass": fine_tune,
+                               "spring_continuation": bool(rc.spring_continuation)}
+    previous = resolve_checkpoint(str(rc.checkpoint), paths.train, "train")
+    lighter: float | None = None  # the last positive mass recorded
+    for mass in sorted({float(m) for m in rc.masses}):
+        spring = design_for_continuation(cfg, lighter) if rc.spring_continuation and lighter is not None else None
+        checkpoint = mass_policy(cfg, mass, previous, spring) if fine_tune and mass > 0.0 else previous
+        previous = checkpoint
+        if mass > 0.0:
+            lighter = mass
         digest = file_sha256(checkpoint)
         summary.setdefault("checkpoint", str(checkpoint))
-        path = paths.rollout(float(mass))
-        if path.is_file() and (read_sidecar(path) or {}).get("checkpoint_sha256") == digest:
+        path = paths.rollout(mass)
+        sidecar = read_sidecar(path) if path.is_file() else None
+        if sidecar is not None and sidecar.get("checkpoint_sha256") == digest:
             try:
                 rollout = load_rollout(path)
-                summary["masses"][str(mass)] = _mass_summary(rollout.tau, rollout.valid, rollout.fell, motor_limit,
-                                                             (read_sidecar(path) or {}).get("tracking", {}))
-                summary["masses"][str(mass)]["checkpoint"] = str(checkpoint)
+                m = summary["masses"][str(mass)] = _mass_summary(rollout.motor_tau, rollout.valid, rollout.fell,
+                                                                 motor_limit, sidecar.get("tracking", {}))
+                m["checkpoint"], m["forced"] = str(checkpoint), sidecar.get("forced", False)
+                m["spring_design"] = sidecar.get("spring_design")
                 print(f"[rollout] +{mass:g} kg: {path} exists, skipped")
                 continue
             except RolloutFormatError:
                 pass
-        _, policy = load_policy(env, cfg.train, checkpoint)
-        run = run_policy(env, policy, list(rc.command), float(mass), float(rc.duration_s), float(rc.settle_s),
-                         record_substeps=True)
-        arrays = rollout_arrays(run, env.robot.joint_names, bool(rc.record_every_substep), limit,
-                                motor_limit)
-        tracking = tracking_summary(run, limit)
-        forced = check_fall_rate(float(np.mean(run.fell)), float(mass), checkpoint, rc)
+        if spring is None:
+            if env is None:
+                env = LeggedEnv(eval_config(cfg, rc.num_envs, rc.duration_s + rc.settle_s, torque_limit=limit))
+            _, policy = load_policy(env, cfg.train, checkpoint)
+            run = run_policy(env, policy, list(rc.command), float(mass), float(rc.duration_s),
+                             float(rc.settle_s), record_substeps=True)
+            arrays = rollout_arrays(run, env.robot.joint_names, bool(rc.record_every_substep), limit,
+                                    motor_limit)
+            tracking = tracking_summary(run, limit)
+        else:
+            train_cfg = OmegaConf.load(paths.mass_policy(mass) / "config.yaml")
+            arrays, tracking = record_with_spring(cfg, train_cfg, checkpoint, mass)
+        forced = check_fall_rate(float(np.mean(arrays["fell"])), float(mass), checkpoint, rc)
         meta = {
             "checkpoint": str(checkpoint), "checkpoint_sha256": digest, "seed": int(cfg.seed),
             "command": list(rc.command), "added_mass": float(mass), "tracking": tracking, "forced": forced,
             "config": OmegaConf.to_container(cfg, resolve=True),
         }
+        if spring is not None:
+            meta.update({"tau": f"joint torque: motor + the spring of {spring}", "spring_design": str(spring)})
         save_rollout(path, arrays, meta)
-        summary["masses"][str(mass)] = _mass_summary(arrays["tau"], arrays["valid"], arrays["fell"], motor_limit,
-                                                     tracking)
-        m = summary["masses"][str(mass)]
+        motor = arrays["tau"] - arrays.get("tau_spring", 0.0)
+        m = summary["masses"][str(mass)] = _mass_summary(motor, arrays["valid"], arrays["fell"], motor_limit,
+                                                         tracking)
         m["checkpoint"], m["forced"] = str(checkpoint), forced
-        print(f"[rollout] +{mass:g} kg: vx {tracking['vx_mean']:.3f} m/s, falls {100 * m['fall_rate']:.0f} %, "
-              f"|tau| at the {motor_limit} N·m limit in {100 * m['fraction_at_motor_limit']:.2f} % of samples "
-              f"-> {path}")
+        m["spring_design"] = str(spring) if spring is not None else None
+        with_what = f" (spring of {spring})" if spring is not None else ""
+        print(f"[rollout] +{mass:g} kg{with_what}: vx {tracking['vx_mean']:.3f} m/s, falls "
+              f"{100 * m['fall_rate']:.0f} %, motor |tau| at the {motor_limit} N·m limit in "
+              f"{100 * m['fraction_at_motor_limit']:.2f} % of samples -> {path}")
     figure = plot_torque_distributions(paths, [float(m) for m in rc.masses], motor_limit)
     summary["figure"] = str(figure)
     write_json(paths.rollouts / "summary.json", summary)
@@ -189,7 +271,7 @@ def plot_torque_distributions(paths: RunPaths, masses: list[float], motor_limit:
             continue
         r = load_rollout(path)
         for j, ax in enumerate(axes):
-            data = r.tau[..., j][r.valid]
+            data = r.motor_tau[..., j][r.valid]
             if data.size > 20000:
                 data = data[:: data.size // 20000]
             parts = ax.violinplot([data], positions=[k], showextrema=False, widths=0.8)
