@@ -99,6 +99,11 @@ def _training_curves(root: Path, out: Path) -> Path | None:
                                 x_key="iteration")
 
 
+def _spring_label(design_file: str | None) -> str:
+    """A roll-out's spring for the table: none, or the design directory it came from (``mass_1``)."""
+    return "none" if not design_file else str(Path(design_file).parent.name)
+
+
 def build_report(cfg: DictConfig) -> Path:
     paths = RunPaths.of(cfg)
     paths.root.mkdir(parents=True, exist_ok=True)
@@ -140,9 +145,10 @@ def build_report(cfg: DictConfig) -> Path:
     doc.h(2, "2. Roll-outs at added base mass")
     ro = _load(paths.rollouts / "summary.json")
     if ro:
-        doc.table(["added mass [kg]", "falls", "vx mean", "share of samples at the motor limit", "max of τ [N·m]"],
-                  [[m, s["fall_rate"], s.get("vx_mean"), s.get("fraction_at_motor_limit"), s["torque_abs_max"]]
-                   for m, s in ro["masses"].items()])
+        doc.table(["added mass [kg]", "walked with the spring of", "falls", "vx mean",
+                   "share of motor samples at the limit", "max of motor |τ| [N·m]"],
+                  [[m, _spring_label(s.get("spring_design")), s["fall_rate"], s.get("vx_mean"),
+                    s.get("fraction_at_motor_limit"), s["torque_abs_max"]] for m, s in ro["masses"].items()])
         doc.figure(paths.rollouts / "torque_distributions.png", "Recorded motor torque per joint and added mass")
     else:
         doc.missing("roll-outs", "make rollout")
