@@ -6,6 +6,7 @@ env:
 train:
   max_iterations: 450
   num_steps_per_env: 24
+  torch_threads: 0   # every core for the PPO update: the simulator waits while torch works (docs/RESULTS.md, PPO threads)
 rollout:
   num_envs: 50
   duration_s: 10.0
