@@ -35,7 +35,7 @@ from legged_design.paths import RunPaths
 from legged_design.rl import resolve_checkpoint
 from legged_design.stages.common import seed_everything, set_torch_threads, stage_main, write_json
 from legged_design.stages.optimize import optimize_rollout
-from legged_design.stages.rollout import file_sha256, fixed_mass_fine_tune_config, record_with_spring
+from legged_design.stages.rollout import fixed_mass_fine_tune_config, record_with_spring, rollout_meta
 from legged_design.stages.train import run_training
 
 
@@ -89,10 +89,7 @@ def run_codesign_loop(cfg: DictConfig) -> dict[str, Any]:
             print(f"[codesign-loop] round {k}: roll-out with the spring at +{mass:g} kg -> {rollout}")
             arrays, tracking = record_with_spring(cfg, OmegaConf.load(rd / "policy" / "config.yaml"),
                                                   checkpoint, mass)
-            save_rollout(rollout, arrays, {
-                "checkpoint": str(checkpoint), "checkpoint_sha256": file_sha256(checkpoint), "seed": int(cfg.seed),
-                "command": list(cfg.rollout.command), "added_mass": mass, "tracking": tracking,
-                "tau": f"joint torque: motor + the spring of {design_in}", "spring_design": str(design_in)})
+            save_rollout(rollout, arrays, rollout_meta(cfg, checkpoint, mass, tracking, design_in))
         # 3. replay BO on the new gait (resumes from its history)
         result = optimize_rollout(rollout, copy.deepcopy(design), rd / "design", cost_maps=False)
         new_theta = np.asarray(result.theta, dtype=np.float64)

@@ -136,23 +136,44 @@ def design_for_continuation(cfg: DictConfig, mass: float) -> Path:
     design.bo.seed = int(cfg.seed)
     design.added_mass = float(mass)
     print(f"[rollout] spring continuation: the +{mass:g} kg design before the next mass")
-    optimize_rollout(paths.rollout(mass), design, paths.design_run(mass, int(cfg.seed)))
+    # the cost maps are left to the optimize stage, which resumes this BO and draws them once
+    optimize_rollout(paths.rollout(mass), design, paths.design_run(mass, int(cfg.seed)), cost_maps=False)
     return paths.theta(mass, int(cfg.seed))
 
 
-def record_with_spring(cfg: DictConfig, train_cfg: DictConfig, checkpoint: Path,
-                       mass: float) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Roll out ``checkpoint`` (trained by ``train_cfg``, control type S) with its spring at ``mass``: the
-    roll-out arrays, whose ``tau`` is the joint torque (motor + spring), and the tracking summary."""
-    rc = cfg.rollout
-    limit = recording_torque_limit(cfg)
-    env = LeggedEnv(eval_config(train_cfg, int(rc.num_envs), rc.duration_s + rc.settle_s, torque_limit=limit))
+def record_policy(env: LeggedEnv, train_cfg: DictConfig, checkpoint: Path, mass: float, rc: Any, limit: float,
+                  with_spring: bool = False) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Roll out ``checkpoint`` (trained by ``train_cfg``) in ``env`` at ``mass`` with the ``rollout`` settings
+    ``rc``: the roll-out arrays (with ``with_spring``, ``tau`` is the joint torque, motor + spring) and the
+    tracking summary."""
     _, policy = load_policy(env, train_cfg.train, checkpoint)
     run = run_policy(env, policy, list(rc.command), mass, float(rc.duration_s), float(rc.settle_s),
                      record_substeps=True)
     arrays = rollout_arrays(run, env.robot.joint_names, bool(rc.record_every_substep), limit,
-                            float(train_cfg.control.torque_limit), with_spring=True)
+                            float(train_cfg.control.torque_limit), with_spring=with_spring)
     return arrays, tracking_summary(run, limit)
+
+
+def record_with_spring(cfg: DictConfig, train_cfg: DictConfig, checkpoint: Path,
+                       mass: float) -> tuple[dict[str, Any], dict[str, Any]]:
+    """:func:`record_policy` for a policy trained with its spring (control type S, ``train_cfg``), in an
+    environment of its own."""
+    rc = cfg.rollout
+    limit = recording_torque_limit(cfg)
+    env = LeggedEnv(eval_config(train_cfg, int(rc.num_envs), rc.duration_s + rc.settle_s, torque_limit=limit))
+    return record_policy(env, train_cfg, checkpoint, mass, rc, limit, with_spring=True)
+
+
+def rollout_meta(cfg: DictConfig, checkpoint: Path, mass: float, tracking: dict[str, Any],
+                 spring: Path | None, digest: str | None = None) -> dict[str, Any]:
+    """The provenance sidecar of a roll-out file: checkpoint and its hash (``digest`` when already computed),
+    seed, command, tracking, the spring."""
+    meta = {"checkpoint": str(checkpoint), "checkpoint_sha256": digest or file_sha256(checkpoint),
+            "seed": int(cfg.seed),
+            "command": list(cfg.rollout.command), "added_mass": float(mass), "tracking": tracking}
+    if spring is not None:
+        meta.update({"tau": f"joint torque: motor + the spring of {spring}", "spring_design": str(spring)})
+    return meta
 
 
 def record_rollouts(cfg: DictConfig) -> dict[str, Any]:
@@ -194,25 +215,15 @@ def record_rollouts(cfg: DictConfig) -> dict[str, Any]:
             except RolloutFormatError:
                 pass
         if spring is None:
-            if env is None:
+            if env is None:  # one no-spring environment serves every mass
                 env = LeggedEnv(eval_config(cfg, rc.num_envs, rc.duration_s + rc.settle_s, torque_limit=limit))
-            _, policy = load_policy(env, cfg.train, checkpoint)
-            run = run_policy(env, policy, list(rc.command), float(mass), float(rc.duration_s),
-                             float(rc.settle_s), record_substeps=True)
-            arrays = rollout_arrays(run, env.robot.joint_names, bool(rc.record_every_substep), limit,
-                                    motor_limit)
-            tracking = tracking_summary(run, limit)
+            arrays, tracking = record_policy(env, cfg, checkpoint, float(mass), rc, limit)
         else:
             train_cfg = OmegaConf.load(paths.mass_policy(mass) / "config.yaml")
             arrays, tracking = record_with_spring(cfg, train_cfg, checkpoint, mass)
         forced = check_fall_rate(float(np.mean(arrays["fell"])), float(mass), checkpoint, rc)
-        meta = {
-            "checkpoint": str(checkpoint), "checkpoint_sha256": digest, "seed": int(cfg.seed),
-            "command": list(rc.command), "added_mass": float(mass), "tracking": tracking, "forced": forced,
-            "config": OmegaConf.to_container(cfg, resolve=True),
-        }
-        if spring is not None:
-            meta.update({"tau": f"joint torque: motor + the spring of {spring}", "spring_design": str(spring)})
+        meta = {**rollout_meta(cfg, checkpoint, mass, tracking, spring, digest), "forced": forced,
+                "config": OmegaConf.to_container(cfg, resolve=True)}
         save_rollout(path, arrays, meta)
         motor = arrays["tau"] - arrays.get("tau_spring", 0.0)
         m = summary["masses"][str(mass)] = _mass_summary(motor, arrays["valid"], arrays["fell"], motor_limit,
