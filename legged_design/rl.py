@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import json
 import re
 from pathlib import Path
 from typing import Any
@@ -14,6 +15,8 @@ from rsl_rl.runners import OnPolicyRunner
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.errors import InputError
 
+#: Written by checkpoint selection beside a run's checkpoints: the one later stages load.
+SELECTION_FILE = "selected_checkpoint.json"
 _CKPT = re.compile(r"model_(\d+)\.pt$")
 
 
@@ -57,14 +60,29 @@ def last_checkpoint(directory: str | Path) -> Path | None:
     return ckpts[-1] if ckpts else None
 
 
+def selected_checkpoint(directory: str | Path) -> Path | None:
+    """The checkpoint that ``<directory>/selected_checkpoint.json`` names (:mod:`legged_design.analysis.selection`),
+    if it was chosen against the run's newest checkpoint; None otherwise (training further makes it stale)."""
+    path = Path(directory) / SELECTION_FILE
+    if not path.is_file():
+        return None
+    kept = json.loads(path.read_text())
+    last = last_checkpoint(directory)
+    chosen = Path(directory) / str(kept.get("checkpoint", ""))
+    if last is None or kept.get("newest") != last.name or not chosen.is_file():
+        return None
+    return chosen
+
+
 def resolve_checkpoint(explicit: str, directory: str | Path, stage: str) -> Path:
-    """An explicit checkpoint path, else the last one in ``directory``; a clear error when there is none."""
+    """An explicit checkpoint path, else the one selected in ``directory`` (:mod:`legged_design.analysis.selection`),
+    else the last one there; a clear error when there is none."""
     if explicit:
         path = Path(explicit)
         if not path.is_file():
             raise CheckpointError(f"checkpoint {path} not found; give an existing model_<it>.pt")
         return path
-    path = last_checkpoint(directory)
+    path = selected_checkpoint(Path(directory)) or last_checkpoint(directory)
     if path is None:
         raise CheckpointError(
             f"no checkpoint (model_<it>.pt) in {directory}; run `make {stage}` for this run name first, "

@@ -7,6 +7,8 @@ train:
   max_iterations: 450
   num_steps_per_env: 24
   torch_threads: 0   # every core for the PPO update: the simulator waits while torch works (docs/RESULTS.md, PPO threads)
+selection:
+  enabled: true   # each training run's later stages use its latest checkpoint that stands, walks and turns (analysis/selection.py)
 rollout:
   num_envs: 50
   duration_s: 10.0
@@ -24,7 +26,7 @@ retrain:
 velocity:
   num_envs: 20
   v_step: 0.2
-  v_max: 6.0    # above the curriculum ceiling (4 m/s), so that the sweep does not cap the maximum
+  v_max: 4.0    # the retraining curriculum's ceiling; a maximum at the top command is flagged as censored
 cot:
   num_envs: 50
 payload:

@@ -465,6 +465,27 @@ class StaticsConfig:
 
 
 @dataclass
+class SelectionConfig:
+    """Which checkpoint of a finished training run later stages use (``legged_design.analysis.selection``)."""
+
+    enabled: bool = False
+    """Judge the last ``max_candidates`` checkpoints on held-out episodes and keep the latest that meets
+    ``max_fall_rate`` on every command; off: the newest checkpoint."""
+    commands: list[str] = field(default_factory=lambda: ["walk_0.3", "stand", "turn_0.5"])
+    """Commands judged (names of ``analysis.payload.COMMANDS``)."""
+    added_mass: float = 0.0
+    """Added base mass [kg] of the judgement, unless the run trained at one fixed mass (then that one)."""
+    num_envs: int = 50
+    """Robots per command."""
+    duration_s: float = 10.0
+    settle_s: float = 1.0
+    max_fall_rate: float = 0.05
+    max_candidates: int = 4
+    seed_offset: int = 1000
+    """The judging episodes use seed + this, so that no later evaluation meets the same ones."""
+
+
+@dataclass
 class Config:
     """Root configuration shared by all stages."""
 
@@ -479,6 +500,7 @@ class Config:
     control: ControlConfig = field(default_factory=ControlConfig)
     rewards: RewardsConfig = field(default_factory=RewardsConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
+    selection: SelectionConfig = field(default_factory=SelectionConfig)
     play: PlayConfig = field(default_factory=PlayConfig)
     rollout: RolloutConfig = field(default_factory=RolloutConfig)
     design: DesignConfig = field(default_factory=DesignConfig)

@@ -24,7 +24,7 @@ from legged_design.control import spring_motor_law
 from legged_design.envs.springs import spring_from_theta_file
 from legged_design.errors import ConfigError
 from legged_design.paths import RunPaths, retrain_theta_file
-from legged_design.rl import CheckpointError, last_checkpoint
+from legged_design.rl import CheckpointError, last_checkpoint, resolve_checkpoint
 from legged_design.robots.description import load_robot
 from legged_design.stages.common import stage_main
 from legged_design.stages.train import run_training
@@ -71,11 +71,10 @@ def payload_recipe(c: DictConfig, cfg: DictConfig, fine_tune: bool, switch: str)
                 dr.added_mass_init_max = top
         if fine_tune:
             train_dir = RunPaths.of(cfg).train
-            ckpt = last_checkpoint(train_dir)
-            if ckpt is None:
+            if last_checkpoint(train_dir) is None:
                 raise CheckpointError(f"{switch}=true needs a trained policy in {train_dir}; run make train "
                                       f"first, or set {switch}=false")
-            c.train.init_checkpoint = str(ckpt.resolve())
+            c.train.init_checkpoint = str(resolve_checkpoint("", train_dir, "train").resolve())
 
 
 def run_retraining(cfg: DictConfig) -> dict[str, Any]:

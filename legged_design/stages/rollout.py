@@ -30,6 +30,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from legged_design.analysis.evaluation import PolicyRun, eval_config, run_policy, tracking_summary
+from legged_design.analysis.selection import select_checkpoint
 from legged_design.config.design import DesignConfig
 from legged_design.config.schema import recording_torque_limit
 from legged_design.design.rollout_file import RolloutFormatError, load_rollout, read_sidecar, save_rollout
@@ -96,6 +97,8 @@ def fixed_mass_fine_tune_config(cfg: DictConfig, mass: float, init: Path, iterat
         c.env.domain_rand.added_mass_curriculum = False
         c.train.max_iterations = int(iterations)
         c.train.init_checkpoint = str(Path(init).resolve())
+        if c.selection.enabled:  # checkpoints spaced so that the selection has its candidates within the run
+            c.train.save_interval = max(1, int(iterations) // max(1, int(c.selection.max_candidates)))
     return c
 
 
@@ -118,11 +121,14 @@ def mass_policy(cfg: DictConfig, mass: float, init: Path, spring: Path | None) -
         raise InputError(f"{d} was fine-tuned with spring {_trained_spring(d) or 'none'!r}, this roll-out asks "
                          f"for {want or 'none'!r} (rollout.spring_continuation); delete {d} to fine-tune again")
     done = summary.is_file() and json.loads(summary.read_text())["iterations"] >= int(rc.fine_tune_iterations)
-    if not done:  # (re)enter the fine-tuning; run_training resumes from its checkpoints
-        c = fixed_mass_fine_tune_config(cfg, mass, init, int(rc.fine_tune_iterations), spring)
+    c = fixed_mass_fine_tune_config(cfg, mass, init, int(rc.fine_tune_iterations), spring)
+    stage = str(d.relative_to(paths.root))
+    if not done:  # (re)enter the fine-tuning; run_training resumes from its checkpoints (and selects one)
         with_what = f" with the spring of {spring}" if spring is not None else ""
         print(f"[rollout] policy for +{mass:g} kg: fine-tuned from {init}{with_what} -> {d}")
-        run_training(c, stage=str(d.relative_to(paths.root)))
+        run_training(c, stage=stage)
+    elif c.selection.enabled:
+        select_checkpoint(c, d, stage)
     return resolve_checkpoint("", d, "rollout")
 
 

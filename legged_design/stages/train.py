@@ -50,7 +50,20 @@ class ResumeError(InputError, ValueError):
 
 
 def run_training(cfg: DictConfig, stage: str = "train") -> dict[str, Any]:
-    """Train (or resume) a policy into ``<run_dir>/<stage>/``; return the summary."""
+    """Train (or resume) a policy into ``<run_dir>/<stage>/``; return the summary. With ``selection.enabled``
+    the finished run's checkpoint for later stages is then chosen (:mod:`legged_design.analysis.selection`)."""
+    from legged_design.analysis.selection import protocol, select_checkpoint
+
+    if cfg.selection.enabled:
+        protocol(cfg)  # a bad selection setting fails before the training, not after it
+    summary = _train(cfg, stage)
+    if cfg.selection.enabled:
+        log_dir = RunPaths.of(cfg).stage_dir(stage)
+        summary = {**summary, "selected_checkpoint": str(select_checkpoint(cfg, log_dir, stage))}
+    return summary
+
+
+def _train(cfg: DictConfig, stage: str) -> dict[str, Any]:
     log_dir = RunPaths.of(cfg).stage_dir(stage)
     log_dir.mkdir(parents=True, exist_ok=True)
     seed_everything(int(cfg.seed))
