@@ -81,3 +81,14 @@ def test_an_unknown_selection_command_names_the_valid_ones(make_cfg):
     with pytest.raises(ConfigError, match="selection.commands.*walk_0.3"):
         run_training(cfg)
     assert not list((Path(cfg.run_dir) / "train").glob("model_*.pt"))  # refused before training, not after
+
+
+def test_the_report_names_the_checkpoint_each_policy_uses(make_cfg):
+    from legged_design.stages.report import build_report
+
+    cfg = make_cfg("selection.enabled=true", "selection.num_envs=2", "selection.duration_s=0.2",
+                   "selection.settle_s=0.1", "selection.max_fall_rate=1.0")
+    run_training(cfg)
+    text = (build_report(cfg).parent / "report.md").read_text()
+    row = next(line for line in text.splitlines() if line.startswith("| train |"))
+    assert "model_1.pt" in row and "yes" in row

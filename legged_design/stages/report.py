@@ -19,6 +19,7 @@ from typing import Any
 from omegaconf import DictConfig
 
 from legged_design.paths import RunPaths
+from legged_design.rl import SELECTION_FILE
 from legged_design.stages.common import stage_main
 
 PAPER_TABLE_NOTE = "Paper (Table I) reports k* = −K (negative) and q0* per joint group."
@@ -129,6 +130,19 @@ def build_report(cfg: DictConfig) -> Path:
             doc.figure(curves, "Mean episode reward per iteration (all training runs of this directory)")
     else:
         doc.missing("training", "make train")
+    selections = sorted(root.rglob(SELECTION_FILE))
+    if selections:
+        doc.h(3, "Which checkpoint each policy uses")
+        doc.p("Judged on held-out episodes (README, 'Which checkpoint a stage loads'): the latest candidate with "
+              "at most the bound of falls on every command, else the one that falls least.")
+        rows = []
+        for sel in selections:
+            k = json.loads(sel.read_text())
+            chosen = next(c for c in k["candidates"] if c["checkpoint"] == k["checkpoint"])
+            rows.append([str(sel.parent.relative_to(root)), k["protocol"]["added_mass"], k["checkpoint"],
+                         k["newest"], "yes" if k["meets_rule"] else "no",
+                         ", ".join(f"{c} {f:.0%}" for c, f in chosen["fall_rate"].items())])
+        doc.table(["policy", "judged at [kg]", "uses", "newest", "meets the bound", "falls of the one used"], rows)
     ev = _load(paths.train / "eval.json")
     if ev:
         doc.h(3, "Walking evaluation (Fig. 2–5)")
