@@ -42,6 +42,7 @@ def test_a_fixed_mass_fine_tune_is_judged_at_its_mass_and_spaces_its_checkpoints
     init = tmp_path / "model_1.pt"
     c = fixed_mass_fine_tune_config(cfg, 2.0, init, 100)
     assert selection_mass(c) == 2.0 and c.train.save_interval == 25
+    assert list(c.selection.commands) == list(cfg.rollout.selection_commands)  # judged on walking
 
 
 def test_a_finished_run_is_judged_latest_first_and_later_stages_load_the_chosen_checkpoint(make_cfg):

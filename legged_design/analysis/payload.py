@@ -19,6 +19,7 @@ import numpy as np
 COMMANDS: dict[str, tuple[float, float, float]] = {
     "stand": (0.0, 0.0, 0.0),
     "walk_0.3": (0.3, 0.0, 0.0),
+    "walk_0.5": (0.5, 0.0, 0.0),
     "walk_0.6": (0.6, 0.0, 0.0),
     "turn_0.5": (0.0, 0.0, 0.5),
 }

@@ -324,6 +324,10 @@ class RolloutConfig:
     robot fit the falls, not the gait."""
     force: bool = False
     """Record and keep a roll-out above ``max_fall_rate`` anyway (the sidecar and summary mark it ``forced``)."""
+    selection_commands: list[str] = field(default_factory=lambda: ["walk_0.3", "walk_0.5"])
+    """With ``selection.enabled``: the commands a per-mass fine-tune is judged on (instead of
+    ``selection.commands``). A roll-out policy is there to walk at its mass; standing in place is judged on the
+    retrained policies."""
 
 
 def recording_torque_limit(cfg: Any) -> float:

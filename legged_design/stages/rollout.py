@@ -99,6 +99,7 @@ def fixed_mass_fine_tune_config(cfg: DictConfig, mass: float, init: Path, iterat
         c.train.init_checkpoint = str(Path(init).resolve())
         if c.selection.enabled:  # checkpoints spaced so that the selection has its candidates within the run
             c.train.save_interval = max(1, int(iterations) // max(1, int(c.selection.max_candidates)))
+            c.selection.commands = list(cfg.rollout.selection_commands)
     return c
 
 
