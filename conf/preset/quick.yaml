@@ -12,7 +12,8 @@ selection:
 rollout:
   num_envs: 50
   duration_s: 10.0
-  fine_tune_iterations: 100   # one policy per added mass, 1 -> 2 -> 3 kg (the 0 kg policy falls at +1 kg)
+  masses: [0.0, 0.5, 1.0, 2.0, 3.0]   # +0.5 kg first: no policy without a spring walks slowly, stands or turns at +1 kg (docs/RESULTS.md)
+  fine_tune_iterations: 100   # one policy per added mass, each from the next lighter one
   spring_continuation: true   # +2 and +3 kg walk with the spring designed for the lighter mass (statics: no gait without)
   force: true   # the quick budget's per-mass policies may fall above rollout.max_fall_rate; such files are marked forced
 design:
