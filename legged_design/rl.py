@@ -55,6 +55,14 @@ def checkpoints(directory: str | Path) -> list[Path]:
     return [p for _, p in sorted(found)]
 
 
+def checkpoint_iteration(path: str | Path) -> int:
+    """The iteration of a ``model_<it>.pt`` file."""
+    match = _CKPT.search(Path(path).name)
+    if match is None:
+        raise CheckpointError(f"{path} is not a model_<it>.pt checkpoint")
+    return int(match.group(1))
+
+
 def last_checkpoint(directory: str | Path) -> Path | None:
     ckpts = checkpoints(directory)
     return ckpts[-1] if ckpts else None

@@ -27,11 +27,7 @@ from omegaconf import DictConfig
 from legged_design.analysis.payload import COMMANDS
 from legged_design.errors import ConfigError
 from legged_design.jsonio import write_json
-from legged_design.rl import SELECTION_FILE, checkpoints, last_checkpoint, load_policy
-
-
-def checkpoint_iteration(path: Path) -> int:
-    return int(Path(path).stem.split("_")[-1])
+from legged_design.rl import SELECTION_FILE, checkpoint_iteration, checkpoints, last_checkpoint, load_policy
 
 
 def choose(candidates: Sequence[dict[str, Any]], max_fall_rate: float) -> int:
