@@ -8,7 +8,14 @@ from pathlib import Path
 
 import pytest
 
-from legged_design.analysis.selection import SELECTION_FILE, choose, select_checkpoint, selection_mass
+from legged_design.analysis.selection import (
+    INITIAL_WEIGHTS,
+    SELECTION_FILE,
+    choose,
+    initial_candidate,
+    select_checkpoint,
+    selection_mass,
+)
 from legged_design.errors import ConfigError
 from legged_design.rl import resolve_checkpoint
 from legged_design.stages.rollout import fixed_mass_fine_tune_config
@@ -33,6 +40,35 @@ def test_without_a_checkpoint_that_meets_the_rule_the_lowest_worst_command_wins_
 def test_candidates_left_unjudged_are_not_chosen():
     cands = [{"checkpoint": "model_25.pt", "iteration": 25}, cand(50, walk=0.5)]
     assert choose(cands, 0.05) == 1
+
+
+def test_a_fine_tunes_initial_weights_win_only_where_no_trained_checkpoint_meets_the_rule():
+    initial = cand(-1, walk=0.0, stand=0.02)
+    assert choose([initial, cand(50, walk=0.04, stand=0.0)], 0.05) == 1  # a trained one meets: it is kept
+    assert choose([initial, cand(50, walk=0.1, stand=0.0)], 0.05) == 0  # none meets: the starting point
+    assert choose([cand(-1, walk=0.2), cand(50, walk=0.2)], 0.05) == 1  # a tie goes to the trained one
+
+
+def test_a_fine_tune_offers_its_initial_weights_judged_last_when_they_fit_its_network(make_cfg):
+    judge = ("selection.enabled=true", "selection.num_envs=2", "selection.duration_s=0.2", "selection.settle_s=0.1")
+    base = make_cfg(*judge, "selection.max_fall_rate=1.0", "train.max_iterations=2")
+    run_training(base)
+    init = Path(base.run_dir) / "train" / "model_1.pt"
+    other = make_cfg(*judge, "train.actor.hidden_dims=[8]")
+    with_init = fixed_mass_fine_tune_config(other, 0.0, init, 2)
+    assert initial_candidate(with_init) is None  # another network: the initial weights cannot be loaded as they are
+    # no candidate meets a negative bound: all are judged, the initial weights last
+    c = fixed_mass_fine_tune_config(make_cfg(*judge, "selection.max_fall_rate=-1.0"), 0.0, init, 2)
+    assert initial_candidate(c) == init.resolve()
+    run_training(c, stage="ft")
+    log_dir = Path(c.run_dir) / "ft"
+    kept = json.loads((log_dir / SELECTION_FILE).read_text())
+    first = kept["candidates"][0]
+    assert first["checkpoint"] == INITIAL_WEIGHTS and first["iteration"] == -1
+    assert first["source"] == str(init.resolve()) and "fall_rate" in first
+    chosen = resolve_checkpoint("", log_dir, "ft")
+    assert chosen.is_file() and chosen.name == kept["checkpoint"]
+    assert (chosen.name == INITIAL_WEIGHTS) == (log_dir / INITIAL_WEIGHTS).is_file()  # copied only when kept
 
 
 def test_a_fixed_mass_fine_tune_is_judged_at_its_mass_and_spaces_its_checkpoints_for_the_candidates(make_cfg,

@@ -6,8 +6,11 @@ with more iterations. With ``selection.enabled`` a finished run is judged on hel
 of ``selection.commands`` walk for ``duration_s`` after ``settle_s`` at the run's added mass (its fixed mass when
 the training range is one value, else ``selection.added_mass``), with no noise or pushes. The candidates are the
 last ``max_candidates`` checkpoints (the one after the first update, ``model_0``, aside: it is the initial
-weights). **Rule**: the latest candidate at which no command's fall rate exceeds ``max_fall_rate``; when none
-meets it, the one with the lowest worst-command fall rate (then the lowest mean, then the latest).
+weights). A fine-tune (``train.init_checkpoint``) also offers its initial weights, judged last, when they fit its
+network (same robot, observation terms and network sizes): a fine-tune that never improves on its starting point
+at the judged protocol keeps that starting point (copied beside the run as ``initial_weights.pt``).
+**Rule**: the latest candidate at which no command's fall rate exceeds ``max_fall_rate``; when none meets it, the
+one with the lowest worst-command fall rate (then the lowest mean, then the latest).
 
 The choice is written to ``<run>/selected_checkpoint.json`` with every candidate's fall rates;
 :func:`legged_design.rl.resolve_checkpoint` returns it while the run's newest checkpoint is the one it was
@@ -17,12 +20,13 @@ chosen against (training the run further makes it stale: the newest checkpoint i
 from __future__ import annotations
 
 import json
+import shutil
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from legged_design.analysis.payload import COMMANDS
 from legged_design.errors import ConfigError
@@ -65,6 +69,32 @@ def candidates_of(log_dir: Path, max_candidates: int) -> list[Path]:
     return found[-max_candidates:] if max_candidates > 0 else found
 
 
+#: The initial weights of a fine-tune, copied beside its checkpoints when selection keeps them.
+INITIAL_WEIGHTS = "initial_weights.pt"
+#: Sections of a configuration that fix a checkpoint's network: the initial weights are a candidate only if equal.
+_NETWORK_KEYS = ("robot.name", "env.observations", "train.actor", "train.critic")
+
+
+def initial_candidate(train_cfg: DictConfig) -> Path | None:
+    """The fine-tune's initial weights (``train.init_checkpoint``) when they fit its network as they are (the
+    ``config.yaml`` beside them agrees on :data:`_NETWORK_KEYS`), else None."""
+    init = str(train_cfg.train.get("init_checkpoint") or "")
+    if not init or not Path(init).is_file():
+        return None
+    own = Path(init).parent / "config.yaml"
+    if not own.is_file():
+        return None
+    saved = OmegaConf.load(own)
+    for key in _NETWORK_KEYS:
+        a, b = OmegaConf.select(saved, key), OmegaConf.select(train_cfg, key)
+        if isinstance(a, DictConfig) or isinstance(b, DictConfig):
+            a = OmegaConf.to_container(a, resolve=True) if a is not None else None
+            b = OmegaConf.to_container(b, resolve=True) if b is not None else None
+        if a != b:
+            return None
+    return Path(init)
+
+
 def select_checkpoint(train_cfg: DictConfig, log_dir: Path, stage: str) -> Path:
     """Judge the candidates of ``log_dir`` (trained with ``train_cfg``) latest first, stopping at the first that
     meets the rule, and write :data:`SELECTION_FILE`. A selection already made for the same newest checkpoint and
@@ -86,6 +116,9 @@ def select_checkpoint(train_cfg: DictConfig, log_dir: Path, stage: str) -> Path:
              for p in candidates_of(log_dir, int(train_cfg.selection.max_candidates))]
     if not cands:
         cands = [{"checkpoint": last.name, "iteration": checkpoint_iteration(last)}]
+    init = initial_candidate(train_cfg)
+    if init is not None:  # judged last (iteration -1): kept only when no trained checkpoint meets the rule
+        cands.insert(0, {"checkpoint": INITIAL_WEIGHTS, "iteration": -1, "source": str(init.resolve())})
     names, n = proto["commands"], proto["num_envs"]
     judge_cfg = eval_config(train_cfg, n * len(names), proto["duration_s"] + proto["settle_s"])
     judge_cfg.seed = proto["seed"]
@@ -93,7 +126,7 @@ def select_checkpoint(train_cfg: DictConfig, log_dir: Path, stage: str) -> Path:
     command = np.repeat(np.asarray([COMMANDS[c] for c in names], dtype=np.float64), n, axis=0)
     for cand in reversed(cands):
         env.gen.manual_seed(proto["seed"])  # every candidate meets the same held-out episodes
-        _, policy = load_policy(env, train_cfg.train, log_dir / cand["checkpoint"])
+        _, policy = load_policy(env, train_cfg.train, cand.get("source") or log_dir / cand["checkpoint"])
         run = run_policy(env, policy, command, proto["added_mass"], proto["duration_s"], proto["settle_s"])
         cand["fall_rate"] = {c: float(run.fell[i * n:(i + 1) * n].mean()) for i, c in enumerate(names)}
         ok = max(cand["fall_rate"].values()) <= proto["max_fall_rate"]
@@ -106,6 +139,10 @@ def select_checkpoint(train_cfg: DictConfig, log_dir: Path, stage: str) -> Path:
     if max(chosen["fall_rate"].values()) > proto["max_fall_rate"]:
         print(f"[{stage}] warning: no checkpoint meets {100 * proto['max_fall_rate']:g} % falls on every selection "
               f"command; keeping {chosen['checkpoint']}, the one that falls least")
+    if "source" in chosen:
+        shutil.copyfile(chosen["source"], log_dir / INITIAL_WEIGHTS)
+        print(f"[{stage}] no trained checkpoint falls less than its initial weights ({chosen['source']}); "
+              f"keeping those")
     write_json(path, {"checkpoint": chosen["checkpoint"], "newest": last.name, "protocol": proto,
                       "meets_rule": max(chosen["fall_rate"].values()) <= proto["max_fall_rate"],
                       "candidates": cands})

@@ -485,6 +485,8 @@ class SelectionConfig:
     settle_s: float = 1.0
     max_fall_rate: float = 0.05
     max_candidates: int = 4
+    """Trained checkpoints judged (the last ones); a fine-tune's initial weights are judged after them when
+    they fit its network."""
     seed_offset: int = 1000
     """The judging episodes use seed + this, so that no later evaluation meets the same ones."""
 

@@ -134,12 +134,17 @@ def build_report(cfg: DictConfig) -> Path:
     if selections:
         doc.h(3, "Which checkpoint each policy uses")
         doc.p("Judged on held-out episodes (README, 'Which checkpoint a stage loads'): the latest candidate with "
-              "at most the bound of falls on every command, else the one that falls least.")
+              "at most the bound of falls on every command, else the one that falls least; a fine-tune's initial "
+              "weights are judged last.")
         rows = []
         for sel in selections:
             k = json.loads(sel.read_text())
             chosen = next(c for c in k["candidates"] if c["checkpoint"] == k["checkpoint"])
-            rows.append([str(sel.parent.relative_to(root)), k["protocol"]["added_mass"], k["checkpoint"],
+            uses = k["checkpoint"]
+            if "source" in chosen:  # a fine-tune that kept its initial weights: say whose they are
+                src = Path(chosen["source"])
+                uses += f" (initial: {src.parent.name}/{src.name})"
+            rows.append([str(sel.parent.relative_to(root)), k["protocol"]["added_mass"], uses,
                          k["newest"], "yes" if k["meets_rule"] else "no",
                          ", ".join(f"{c} {f:.0%}" for c, f in chosen["fall_rate"].items())])
         doc.table(["policy", "judged at [kg]", "uses", "newest", "meets the bound", "falls of the one used"], rows)
