@@ -2,7 +2,7 @@
 # Variables: NAME (run name, outputs in runs/$(NAME)/), PRESET (quick | paper | tiny), ARGS (extra Hydra overrides;
 # for benchmarks, extra flags), SIM (simulation backend: mujoco_batch | warp; sim.backend), EXTRAS (optional
 # dependencies installed with the project: dev,warp; drop warp to leave MuJoCo Warp out). compare-optimizers also
-# takes METHODS, SEEDS and BUDGET.
+# takes METHODS, SEEDS and BUDGET; headline takes HEADLINE_SEEDS.
 PYTHON ?= python3
 VENV ?= .venv
 TORCH ?= torch==2.13.0
@@ -14,13 +14,14 @@ ARGS ?=
 METHODS ?= composite composite_fb saas gp random grid
 SEEDS ?= 5
 BUDGET ?= 40
+HEADLINE_SEEDS ?= [0,1,2,3,4]
 TEST_WORKERS ?= 2
 PY := $(VENV)/bin/python
 RUN := $(PY) -m legged_design.stages
 OVR := name=$(NAME) preset=$(PRESET) sim.backend=$(SIM) $(ARGS)
 
 .PHONY: help install test test-all test-slow lint bench bench-env bench-objective compare-rewards train train-conditioned conditioned-map play eval-walk tensorboard \
-        rollout optimize compare-optimizers bo-recovery retrain velocity cot payload statics closed-loop codesign-loop codesign report report-check pipeline clean-runs
+        rollout optimize compare-optimizers bo-recovery retrain velocity cot payload statics closed-loop codesign-loop codesign report report-check pipeline headline clean-runs
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-20s %s\n", $$1, $$2}'
@@ -119,6 +120,12 @@ report-check: $(PY)  ## render the report in headless Chromium (installed if mis
 
 pipeline: $(PY)  ## all stages into runs/$(NAME)/, skipping finished ones
 	$(RUN).pipeline $(OVR)
+
+headline: $(PY)  ## after pipeline: velocity gain and payload capacity over HEADLINE_SEEDS seeds per variant (only new seeds are trained and swept)
+	$(RUN).retrain $(OVR) "retrain.seeds=$(HEADLINE_SEEDS)"
+	$(RUN).velocity $(OVR) "retrain.seeds=$(HEADLINE_SEEDS)"
+	$(RUN).payload $(OVR) "retrain.seeds=$(HEADLINE_SEEDS)"
+	$(RUN).report $(OVR) "retrain.seeds=$(HEADLINE_SEEDS)"
 
 clean-runs:  ## delete all outputs under runs/
 	rm -rf runs
