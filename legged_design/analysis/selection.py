@@ -136,15 +136,15 @@ def select_checkpoint(train_cfg: DictConfig, log_dir: Path, stage: str) -> Path:
         if ok:
             break
     chosen = cands[choose(cands, proto["max_fall_rate"])]
-    if max(chosen["fall_rate"].values()) > proto["max_fall_rate"]:
+    meets = max(chosen["fall_rate"].values()) <= proto["max_fall_rate"]
+    if not meets:
         print(f"[{stage}] warning: no checkpoint meets {100 * proto['max_fall_rate']:g} % falls on every selection "
               f"command; keeping {chosen['checkpoint']}, the one that falls least")
     if "source" in chosen:
         shutil.copyfile(chosen["source"], log_dir / INITIAL_WEIGHTS)
-        print(f"[{stage}] no trained checkpoint falls less than its initial weights ({chosen['source']}); "
-              f"keeping those")
+        print(f"[{stage}] no trained checkpoint {'meets the bound' if meets else 'falls less'}; keeping the "
+              f"initial weights ({chosen['source']}) as {INITIAL_WEIGHTS}")
     write_json(path, {"checkpoint": chosen["checkpoint"], "newest": last.name, "protocol": proto,
-                      "meets_rule": max(chosen["fall_rate"].values()) <= proto["max_fall_rate"],
-                      "candidates": cands})
+                      "meets_rule": meets, "candidates": cands})
     return log_dir / chosen["checkpoint"]
 
