@@ -267,3 +267,20 @@ def test_the_cot_turning_point_counts_a_mass_only_pea_walks_as_pea_below():
     assert turning_point(masses, [0.3, 0.1, 0.2, nan], [0.2, 0.2, 0.3, nan]) == 1.0
     # PEA above the baseline at the heaviest mass both walk
     assert turning_point(masses, [0.1, 0.1, 0.4, nan], [0.2, 0.2, 0.3, nan]) is None
+
+
+def test_a_cot_cell_averages_only_the_seeds_that_walk_there_and_needs_half_of_them():
+    from legged_design.stages.cot import seed_cell
+
+    def cell(fall_rate: float, mean: float) -> dict:
+        return {"fall_rate": fall_rate, "cot": {"mean": mean, "ci95": 0.01, "robots": 50}}
+
+    # the seed that falls in 40 % of its runs is left out: mean over the two that walk
+    c = seed_cell([cell(0.0, 0.2), cell(0.04, 0.4), cell(0.4, 9.0)], "cot", 0.05)
+    assert c["mean"] == pytest.approx(0.3) and c["seeds_walking"] == 2 and c["seeds"] == 3
+    # one of three walks: no COT for the variant there
+    c = seed_cell([cell(0.0, 0.2), cell(0.5, 0.4), cell(0.4, 9.0)], "cot", 0.05)
+    assert np.isnan(c["mean"]) and c["seeds_walking"] == 1
+    # one walking seed of two: its value, with its robots' interval
+    c = seed_cell([cell(0.0, 0.2), cell(1.0, float("nan"))], "cot", 0.05)
+    assert c["mean"] == pytest.approx(0.2) and c["ci95"] == 0.01

@@ -389,6 +389,10 @@ class CotConfig:
     velocities: list[float] = field(default_factory=lambda: [0.25, 0.5, 0.75, 1.0])
     masses: list[float] = field(default_factory=lambda: [0.5 * i for i in range(7)])
     """Added base masses [kg] (default 0, 0.5, ..., 3)."""
+    max_fall_rate: float = 0.05
+    """A seed walks at a (velocity, mass) pair when at most this fraction of its robots falls; a variant has a COT
+    there when at least half of its seeds walk (mean and CI over those): a COT of the few robots that stay up
+    describes a gait the policy does not have."""
 
 
 @dataclass

@@ -4,9 +4,11 @@ For every retrained policy (``retrain.variants`` × ``retrain.seeds``), all (vel
 in one batch of ``num_envs`` robots each. Motor work is integrated exactly at the physics rate
 (:mod:`legged_design.analysis.energy`): COT = W/(m g Δx) (Eq. 11), positive COT = W⁺/(m g Δx) (Eq. 12) and the
 electrical COT with Joule losses, m = robot + added mass, Δx = the distance walked forward (body-frame v_x
-integrated over the window). Robots that fell are excluded. Results are means with 95 % CIs over robots (per
-seed) and over seeds; the turning points are the lowest masses from which the PEA policy's COT stays below the
-baseline's (the paper: 1 kg for COT, 2 kg for positive COT).
+integrated over the window). Robots that fell are excluded, and a seed counts at a pair only where at most
+``cot.max_fall_rate`` of its robots fell; a variant has a COT at a pair where at least half of its seeds do
+(:func:`seed_cell`). Results are means with 95 % CIs over robots (per seed) and over seeds; the turning points
+are the lowest masses from which the PEA policy's COT stays below the baseline's (the paper: 1 kg for COT, 2 kg
+for positive COT).
 
 Writes ``<run_dir>/eval/cot.json`` and ``cot.png`` (Fig. 7–8 style).
 """
@@ -67,6 +69,20 @@ def cot_sweep(train_dir: Path, cc: Any, torch_threads: int = 0) -> dict[str, Any
     return {"checkpoint": str(checkpoint), "rows": rows}
 
 
+def seed_cell(cells: list[dict[str, Any]], metric: str, max_fall_rate: float) -> dict[str, Any]:
+    """One variant's ``metric`` at one (velocity, mass) pair from its seeds' ``cells`` (rows of :func:`cot_sweep`):
+    mean and 95 % CI over the seeds that walk there (at most ``max_fall_rate`` falls), or NaN when fewer than half
+    of the seeds walk. With one walking seed the CI is its robots'."""
+    walking = [c for c in cells if c["fall_rate"] <= max_fall_rate and c[metric]["mean"] is not None
+               and np.isfinite(c[metric]["mean"])]
+    if not walking or 2 * len(walking) < len(cells):
+        return {"mean": float("nan"), "ci95": float("nan"), "seeds_walking": len(walking), "seeds": len(cells)}
+    mean, ci, count = mean_ci95(np.array([c[metric]["mean"] for c in walking]))
+    if count == 1:
+        ci = walking[0][metric]["ci95"]
+    return {"mean": mean, "ci95": ci, "seeds_walking": len(walking), "seeds": len(cells)}
+
+
 def turning_point(masses: list[float], pea: list[float], baseline: list[float]) -> float | None:
     """Lowest mass from which PEA stays below the baseline at every heavier mass (None if never).
 
@@ -89,7 +105,7 @@ def evaluate_cot(cfg: DictConfig) -> dict[str, Any]:
     for name, d in paths.retrain_runs(cfg.retrain):
         print(f"[cot] {d}")
         runs[name] = cot_sweep(d, cc, int(cfg.train.torch_threads))
-    # aggregate over seeds: mean of per-seed means, CI over seeds (falls back to robots with one seed)
+    # aggregate over the seeds that walk at each pair: mean of their means, CI over them (seed_cell)
     summary: dict[str, Any] = {}
     for variant in cfg.retrain.variants:
         for metric in METRICS:
@@ -100,11 +116,7 @@ def evaluate_cot(cfg: DictConfig) -> dict[str, Any]:
                     seeds = [r for name, r in runs.items() if name.startswith(variant + "_")]
                     cells = [next(row for row in r["rows"] if row["velocity"] == float(v)
                                   and row["added_mass"] == float(m)) for r in seeds]
-                    means = np.array([c[metric]["mean"] for c in cells])
-                    mean, ci, count = mean_ci95(means)
-                    if count == 1:
-                        ci = cells[0][metric]["ci95"]
-                    per_mass.append({"mass": float(m), "mean": mean, "ci95": ci})
+                    per_mass.append({"mass": float(m), **seed_cell(cells, metric, float(cc.max_fall_rate))})
                 grid[str(float(v))] = per_mass
             summary.setdefault(variant, {})[metric] = grid
     turning = {}
@@ -118,13 +130,13 @@ def evaluate_cot(cfg: DictConfig) -> dict[str, Any]:
             }
     result = {"protocol": {k: cc[k] for k in cc}, "summary": summary, "turning_points": turning, "runs": runs,
               "paper_turning_points": PAPER_TURNING_POINTS}
-    result["figure"] = str(plot_cot(summary, paths.eval / "cot.png"))
+    result["figure"] = str(plot_cot(summary, paths.eval / "cot.png", float(cc.max_fall_rate)))
     write_json(paths.eval / "cot.json", result)
     print(f"[cot] turning points (mass from which PEA stays below baseline): {turning}")
     return result
 
 
-def plot_cot(summary: dict[str, Any], path: Path) -> Path:
+def plot_cot(summary: dict[str, Any], path: Path, max_fall_rate: float = 0.05) -> Path:
     """COT metrics against added mass: PEA in greens (solid), baseline in greys (dashed), darker = faster."""
     from legged_design.analysis.plots import plt, save_figure  # sets the headless backend first
 
@@ -148,7 +160,8 @@ def plot_cot(summary: dict[str, Any], path: Path) -> Path:
         ax.set_title(titles.get(metric, metric), fontsize=8)
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7, ncol=2)
-    fig.suptitle("Cost of transport, mean ± 95 % CI over seeds")
+    fig.suptitle(f"Cost of transport, mean ± 95 % CI over the seeds that walk (≤ {100 * max_fall_rate:g} % falls; "
+                 "no point: fewer than half of them do)")
     return save_figure(fig, path)
 
 
