@@ -85,14 +85,12 @@ def initial_candidate(train_cfg: DictConfig) -> Path | None:
     if not own.is_file():
         return None
     saved = OmegaConf.load(own)
-    for key in _NETWORK_KEYS:
-        a, b = OmegaConf.select(saved, key), OmegaConf.select(train_cfg, key)
-        if isinstance(a, DictConfig) or isinstance(b, DictConfig):
-            a = OmegaConf.to_container(a, resolve=True) if a is not None else None
-            b = OmegaConf.to_container(b, resolve=True) if b is not None else None
-        if a != b:
-            return None
-    return Path(init)
+
+    def plain(cfg: DictConfig, key: str) -> Any:
+        value = OmegaConf.select(cfg, key)
+        return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+
+    return Path(init) if all(plain(saved, k) == plain(train_cfg, k) for k in _NETWORK_KEYS) else None
 
 
 def select_checkpoint(train_cfg: DictConfig, log_dir: Path, stage: str) -> Path:
