@@ -121,9 +121,10 @@ report-check: $(PY)  ## render the report in headless Chromium (installed if mis
 pipeline: $(PY)  ## all stages into runs/$(NAME)/, skipping finished ones
 	$(RUN).pipeline $(OVR)
 
-headline: $(PY)  ## after pipeline: velocity gain and payload capacity over HEADLINE_SEEDS seeds per variant (only new seeds are trained and swept)
+headline: $(PY)  ## after pipeline: velocity gain, COT and payload capacity over HEADLINE_SEEDS seeds per variant (only new seeds are trained and swept)
 	$(RUN).retrain $(OVR) "retrain.seeds=$(HEADLINE_SEEDS)"
 	$(RUN).velocity $(OVR) "retrain.seeds=$(HEADLINE_SEEDS)"
+	$(RUN).cot $(OVR) "retrain.seeds=$(HEADLINE_SEEDS)"
 	$(RUN).payload $(OVR) "retrain.seeds=$(HEADLINE_SEEDS)"
 	$(RUN).report $(OVR) "retrain.seeds=$(HEADLINE_SEEDS)"
 

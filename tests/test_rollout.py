@@ -77,3 +77,44 @@ def test_spring_continuation_needs_per_mass_fine_tuning(make_cfg):
     cfg = make_cfg("rollout.spring_continuation=true", "rollout.fine_tune_iterations=0")
     with pytest.raises(ConfigError, match="rollout.fine_tune_iterations > 0"):
         record_rollouts(cfg)
+
+
+_SMALL_SELECTION = ("selection.enabled=true", "selection.num_envs=2", "selection.duration_s=0.3",
+                    "selection.settle_s=0.1", "selection.max_candidates=2")
+
+
+def test_a_fine_tune_that_meets_the_bound_stops_after_one_round(make_cfg):
+    cfg = make_cfg("rollout.masses=[1.0]", "rollout.fine_tune_iterations=2", "rollout.fine_tune_rounds=3",
+                   *_SMALL_SELECTION, "selection.max_fall_rate=1.0")  # every checkpoint meets it
+    run_training(cfg)
+    record_rollouts(cfg)
+    d = RunPaths(Path(cfg.run_dir)).mass_policy(1.0)
+    assert json.loads((d / "summary.json").read_text())["iterations"] == 2
+    assert json.loads((d / "selected_checkpoint.json").read_text())["meets_rule"]
+
+
+def test_a_fine_tune_that_meets_no_bound_trains_on_and_judges_every_round(make_cfg, monkeypatch):
+    import legged_design.stages.rollout as rollout
+
+    cfg = make_cfg("rollout.masses=[1.0]", "rollout.fine_tune_iterations=2", "rollout.fine_tune_rounds=3",
+                   *_SMALL_SELECTION, "selection.max_fall_rate=0.0")
+    run_training(cfg)
+    monkeypatch.setattr(rollout, "_selection_meets", lambda d: False)  # the real selection runs; its verdict is set
+    record_rollouts(cfg)
+    d = RunPaths(Path(cfg.run_dir)).mass_policy(1.0)
+    assert json.loads((d / "summary.json").read_text())["iterations"] == 6  # three rounds of two
+    selection = json.loads((d / "selected_checkpoint.json").read_text())
+    judged = [c["iteration"] for c in selection["candidates"] if c["iteration"] >= 0]
+    assert judged == [1, 2, 3, 4, 5]  # the last 2 x 3 trained checkpoints (iteration 0 is never a candidate)
+    assert OmegaConf.load(d / "config.yaml").train.init_checkpoint  # one run, resumed, not three
+    # a second call finds the rounds done and trains nothing more
+    stamps = {p: p.stat().st_mtime_ns for p in d.glob("*.pt")}
+    record_rollouts(cfg)
+    assert {p: p.stat().st_mtime_ns for p in d.glob("*.pt")} == stamps
+
+
+def test_fine_tune_rounds_below_one_are_refused(make_cfg):
+    cfg = make_cfg("rollout.masses=[1.0]", "rollout.fine_tune_iterations=2", "rollout.fine_tune_rounds=0")
+    run_training(cfg)
+    with pytest.raises(ConfigError, match="rollout.fine_tune_rounds=0"):
+        record_rollouts(cfg)

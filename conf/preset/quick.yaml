@@ -14,10 +14,11 @@ rollout:
   duration_s: 10.0
   masses: [0.0, 0.5, 1.0, 2.0, 3.0]   # +0.5 kg first: no policy without a spring walks slowly, stands or turns at +1 kg (docs/RESULTS.md)
   fine_tune_iterations: 100   # one policy per added mass, each from the next lighter one
+  fine_tune_rounds: 2         # a mass whose fine-tune walks within the selection bound nowhere trains on once
   spring_continuation: true   # +2 and +3 kg walk with the spring designed for the lighter mass (statics: no gait without)
   force: true   # the quick budget's per-mass policies may fall above rollout.max_fall_rate; such files are marked forced
 design:
-  bo: {budget: 30, num_initial: 10, warmup_steps: 256, num_samples: 128, thinning: 16}
+  bo: {budget: 20, num_initial: 10, warmup_steps: 256, num_samples: 128, thinning: 16}
 retrain:
   # fine-tuned from the trained policy (PEA and baseline alike), with the added mass up to the design mass and the
   # forward-velocity curriculum: three seeds per variant fit the 90-minute budget only this way (from scratch: retrain.fine_tune=false)

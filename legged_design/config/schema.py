@@ -315,6 +315,11 @@ class RolloutConfig:
     fine_tune_iterations: int = 0
     """0: record the trained policy at every mass. N > 0: one policy per added mass, fine-tuned N iterations at
     that fixed mass, each from the next lighter mass's policy (``rollouts/policy_mass_<m>/``)."""
+    fine_tune_rounds: int = 1
+    """With ``selection.enabled``: a per-mass fine-tune whose selection finds no checkpoint within
+    ``selection.max_fall_rate`` on ``selection_commands`` trains on for another ``fine_tune_iterations``, up to
+    this many rounds in all (the selection then judges every round's checkpoints). A heavier mass starts from a
+    policy that falls there at first; its recovery within one round varies with the seed."""
     spring_continuation: bool = False
     """With ``fine_tune_iterations`` > 0: every mass after the lightest positive one is fine-tuned and recorded
     with the spring designed (replay BO, run first) for the next lighter mass, its ``tau`` then the joint torque,

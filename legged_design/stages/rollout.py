@@ -6,12 +6,14 @@ For every mass in ``rollout.masses``, ``rollout.num_envs`` robots walk with ``ro
 or above the real limit is reported.
 
 With ``rollout.fine_tune_iterations`` > 0 each mass gets its own policy, fine-tuned at that fixed mass from the
-next lighter mass's policy (``rollouts/policy_mass_<m>/``). With ``rollout.spring_continuation`` as well, every
-mass after the lightest positive one is fine-tuned and recorded **with the spring designed for the next lighter
-mass** (its replay BO runs here first): in the crouched gait a policy learns, the motors alone cannot hold single
-support much beyond +1 kg (``make statics``), so without a spring there is no walking gait at the heavy masses to
-design on. Such a file stores the joint torque, motor plus spring (``tau``), and the spring's share
-(``tau_spring``); the replay objective swaps that spring for each candidate, as in the co-design loop.
+next lighter mass's policy (``rollouts/policy_mass_<m>/``); with selection on, a fine-tune none of whose
+checkpoints walks within ``selection.max_fall_rate`` trains on, up to ``rollout.fine_tune_rounds`` rounds.
+With ``rollout.spring_continuation`` as well, every mass after the lightest positive one is fine-tuned and recorded
+**with the spring designed for the next lighter mass** (its replay BO runs here first): in the crouched gait a
+policy learns, the motors alone cannot hold single support much beyond +1 kg (``make statics``), so without a
+spring there is no walking gait at the heavy masses to design on. Such a file stores the joint torque, motor
+plus spring (``tau``), and the spring's share (``tau_spring``); the replay objective swaps that spring for each
+candidate, as in the co-design loop.
 
 Writes ``<run_dir>/rollouts/mass_<m>.npz`` (format: :mod:`legged_design.design.rollout_file`) with a JSON
 sidecar (checkpoint, its SHA-256, configuration, seed), ``summary.json`` and ``torque_distributions.png``.
@@ -37,7 +39,7 @@ from legged_design.design.rollout_file import RolloutFormatError, load_rollout, 
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.errors import ConfigError, InputError
 from legged_design.paths import RunPaths
-from legged_design.rl import load_policy, resolve_checkpoint
+from legged_design.rl import SELECTION_FILE, load_policy, resolve_checkpoint
 from legged_design.stages.common import seed_everything, set_torch_threads, stage_main, write_json
 
 
@@ -111,26 +113,48 @@ def _trained_spring(policy_dir: Path) -> str:
 
 def mass_policy(cfg: DictConfig, mass: float, init: Path, spring: Path | None) -> Path:
     """The checkpoint of the policy fine-tuned at ``mass`` from ``init`` (with the spring of ``spring``), trained
-    here when missing or unfinished (:func:`~legged_design.stages.train.run_training` resumes)."""
+    here when missing or unfinished (:func:`~legged_design.stages.train.run_training` resumes). With selection on,
+    a round whose checkpoints all fall above the bound is followed by another, up to ``rollout.fine_tune_rounds``."""
     from legged_design.stages.train import run_training
 
     paths, rc = RunPaths.of(cfg), cfg.rollout
     d = paths.mass_policy(mass)
-    summary = d / "summary.json"
     want = str(Path(spring).resolve()) if spring is not None else ""
     if (d / "config.yaml").is_file() and _trained_spring(d) != want:
         raise InputError(f"{d} was fine-tuned with spring {_trained_spring(d) or 'none'!r}, this roll-out asks "
                          f"for {want or 'none'!r} (rollout.spring_continuation); delete {d} to fine-tune again")
-    done = summary.is_file() and json.loads(summary.read_text())["iterations"] >= int(rc.fine_tune_iterations)
-    c = fixed_mass_fine_tune_config(cfg, mass, init, int(rc.fine_tune_iterations), spring)
+    if int(rc.fine_tune_rounds) < 1:
+        raise ConfigError(f"rollout.fine_tune_rounds={rc.fine_tune_rounds}: set it to 1 or more")
+    per_round = int(rc.fine_tune_iterations)
+    rounds = int(rc.fine_tune_rounds) if cfg.selection.enabled else 1
     stage = str(d.relative_to(paths.root))
-    if not done:  # (re)enter the fine-tuning; run_training resumes from its checkpoints (and selects one)
-        with_what = f" with the spring of {spring}" if spring is not None else ""
-        print(f"[rollout] policy for +{mass:g} kg: fine-tuned from {init}{with_what} -> {d}")
-        run_training(c, stage=stage)
-    elif c.selection.enabled:
-        select_checkpoint(c, d, stage)
+    for r in range(1, rounds + 1):
+        c = fixed_mass_fine_tune_config(cfg, mass, init, per_round, spring)
+        with open_dict(c):
+            c.train.max_iterations = r * per_round  # a later round resumes the same run for one round more
+            if c.selection.enabled:  # every round's checkpoints stay candidates
+                c.selection.max_candidates = r * int(cfg.selection.max_candidates)
+        summary = d / "summary.json"
+        done = summary.is_file() and json.loads(summary.read_text())["iterations"] >= r * per_round
+        if not done:  # (re)enter the fine-tuning; run_training resumes from its checkpoints (and selects one)
+            with_what = f" with the spring of {spring}" if spring is not None else ""
+            more = f", round {r} of up to {rounds}" if r > 1 else ""
+            print(f"[rollout] policy for +{mass:g} kg: fine-tuned from {init}{with_what}{more} -> {d}")
+            run_training(c, stage=stage)
+        elif c.selection.enabled:
+            select_checkpoint(c, d, stage)
+        if not c.selection.enabled or _selection_meets(d) or r == rounds:
+            break
+        bound = 100 * float(cfg.selection.max_fall_rate)
+        print(f"[rollout] +{mass:g} kg: no checkpoint of round {r} walks within {bound:g} % falls; training on "
+              f"(rollout.fine_tune_rounds={rounds})")
     return resolve_checkpoint("", d, "rollout")
+
+
+def _selection_meets(policy_dir: Path) -> bool:
+    """Whether the kept selection of ``policy_dir`` found a checkpoint that meets its fall bound."""
+    path = policy_dir / SELECTION_FILE
+    return path.is_file() and bool(json.loads(path.read_text()).get("meets_rule", False))
 
 
 def design_for_continuation(cfg: DictConfig, mass: float) -> Path:
