@@ -128,13 +128,12 @@ def mass_policy(cfg: DictConfig, mass: float, init: Path, spring: Path | None) -
     per_round = int(rc.fine_tune_iterations)
     rounds = int(rc.fine_tune_rounds) if cfg.selection.enabled else 1
     stage = str(d.relative_to(paths.root))
+    summary = d / "summary.json"
+    c = fixed_mass_fine_tune_config(cfg, mass, init, per_round, spring)
     for r in range(1, rounds + 1):
-        c = fixed_mass_fine_tune_config(cfg, mass, init, per_round, spring)
         with open_dict(c):
             c.train.max_iterations = r * per_round  # a later round resumes the same run for one round more
-            if c.selection.enabled:  # every round's checkpoints stay candidates
-                c.selection.max_candidates = r * int(cfg.selection.max_candidates)
-        summary = d / "summary.json"
+            c.selection.max_candidates = r * int(cfg.selection.max_candidates)  # every round's checkpoints
         done = summary.is_file() and json.loads(summary.read_text())["iterations"] >= r * per_round
         if not done:  # (re)enter the fine-tuning; run_training resumes from its checkpoints (and selects one)
             with_what = f" with the spring of {spring}" if spring is not None else ""
@@ -143,7 +142,7 @@ def mass_policy(cfg: DictConfig, mass: float, init: Path, spring: Path | None) -
             run_training(c, stage=stage)
         elif c.selection.enabled:
             select_checkpoint(c, d, stage)
-        if not c.selection.enabled or _selection_meets(d) or r == rounds:
+        if r == rounds or _selection_meets(d):  # without selection there is one round
             break
         bound = 100 * float(cfg.selection.max_fall_rate)
         print(f"[rollout] +{mass:g} kg: no checkpoint of round {r} walks within {bound:g} % falls; training on "
