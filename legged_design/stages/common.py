@@ -14,6 +14,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from legged_design.analysis.sweep_cache import cached_sweep  # noqa: F401 - re-exported for the stages
 from legged_design.config import CONF_DIR, check_known_keys
 from legged_design.errors import InputError
 from legged_design.jsonio import write_json  # noqa: F401 - re-exported for the stages
@@ -113,27 +114,3 @@ def set_torch_threads(n: int) -> None:
 def save_config(cfg: DictConfig, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     OmegaConf.save(cfg, path, resolve=True)
-
-
-def cached_sweep(train_dir: Path, checkpoint: Path, protocol: Any, name: str,
-                 sweep: Callable[[], dict[str, Any]]) -> dict[str, Any]:
-    """``sweep()`` of a policy, kept in ``<train_dir>/<name>`` with the checkpoint's SHA-256 and the protocol and
-    reused while both match: a killed stage, or one rerun with more seeds, sweeps only what is new."""
-    import hashlib
-    import json
-
-    if not isinstance(protocol, dict):
-        protocol = OmegaConf.to_container(protocol, resolve=True)
-    key = {"checkpoint_sha256": hashlib.sha256(Path(checkpoint).read_bytes()).hexdigest(), "protocol": protocol}
-    cache = Path(train_dir) / name
-    if cache.is_file():
-        try:
-            saved = json.loads(cache.read_text())
-            if saved.get("key") == key:
-                print(f"[{cache.stem}] {train_dir}: reusing {cache.name} (same checkpoint and protocol)")
-                return saved["result"]
-        except (json.JSONDecodeError, KeyError):
-            pass
-    result = sweep()
-    write_json(cache, {"key": key, "result": result})
-    return result
