@@ -1,20 +1,14 @@
-# Root configuration of every stage (python -m legged_design.<stage>). Schemas: legged_design/config/schema.py.
+# Root configuration of every stage (python -m legged_design.stages.<stage>). The schemas
+# (legged_design/config/) hold every default; the groups below hold only what differs between their options,
+# the presets only sizes.
 defaults:
   - base_config
-  - robot: bolt
-  - env: default
   - env/observations: default
   - control: P
   - rewards: pbrs
-  - train: ppo
-  - design: default
   - preset: quick
   - optional local: default
   - _self_
-
-name: default
-run_dir: runs/${name}
-seed: 0
 
 hydra:
   run:

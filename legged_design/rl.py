@@ -12,6 +12,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from rsl_rl.runners import OnPolicyRunner
 
+from legged_design.config.saved import load_saved_config
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.errors import InputError
 
@@ -99,12 +100,39 @@ def resolve_checkpoint(explicit: str, directory: str | Path, stage: str) -> Path
     return path
 
 
+CHECKPOINT_KEYS: tuple[str, ...] = ("actor_state_dict", "critic_state_dict", "iter")
+"""What an rsl_rl checkpoint holds at least."""
+
+
+def read_checkpoint(checkpoint: str | Path) -> dict[str, Any]:
+    """The contents of an rsl_rl checkpoint file, or a :class:`CheckpointError` that says what is wrong with the
+    file itself (missing, empty, truncated or corrupt, not a checkpoint), as opposed to one that does not fit."""
+    path = Path(checkpoint)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {path} does not exist; train first or name an existing file")
+    size = path.stat().st_size
+    fix = "delete it (a resumed run continues from the checkpoint before) or train again"
+    if size == 0:
+        raise CheckpointError(f"checkpoint {path} is empty (0 bytes); {fix}")
+    try:
+        loaded = torch.load(path, weights_only=False, map_location="cpu")
+    except Exception as err:  # noqa: BLE001 - torch raises RuntimeError, UnpicklingError, EOFError, ... on damage
+        first = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise CheckpointError(f"checkpoint {path} ({size} bytes) is truncated or corrupt: {first}; {fix}") from None
+    if not isinstance(loaded, dict) or any(k not in loaded for k in CHECKPOINT_KEYS):
+        have = sorted(loaded)[:6] if isinstance(loaded, dict) else type(loaded).__name__
+        raise CheckpointError(f"checkpoint {path} ({size} bytes) is not an rsl_rl checkpoint (needs "
+                              f"{', '.join(CHECKPOINT_KEYS)}; has {have}); {fix}")
+    return loaded
+
+
 def load_policy(env: LeggedEnv, train_cfg: Any, checkpoint: str | Path) -> tuple[OnPolicyRunner, torch.nn.Module]:
     """Build a runner for ``env`` (no logging), load ``checkpoint``, return it and its inference policy."""
     runner = OnPolicyRunner(env, runner_config(train_cfg), log_dir=None, device="cpu")
+    loaded = read_checkpoint(checkpoint)
     try:
-        runner.load(str(checkpoint), load_cfg={"actor": True, "critic": True, "optimizer": False,
-                                               "iteration": True})
+        if runner.alg.load(loaded, {"actor": True, "critic": True, "optimizer": False, "iteration": True}, True):
+            runner.current_learning_iteration = loaded["iter"]
     except RuntimeError as err:
         raise CheckpointError(
             f"checkpoint {checkpoint} does not fit this configuration (observation terms or network sizes "
@@ -122,7 +150,7 @@ def _layouts(env: LeggedEnv, observations: Any) -> dict[str, list[tuple[str, int
     critic = policy | dict(observations.critic_extra)
 
     def layout(terms: dict[str, Any]) -> list[tuple[str, int, float]]:
-        return [(n, OBS_TERMS[n].dim(env), float(getattr(c, "scale", 1.0))) for n, c in terms.items()]
+        return [(n, OBS_TERMS[n].dim(env), float(c.scale)) for n, c in terms.items()]
 
     return {"actor": layout(policy), "critic": layout(critic)}
 
@@ -179,9 +207,9 @@ def load_initial_weights(runner: OnPolicyRunner, env: LeggedEnv, checkpoint: Pat
     from a policy trained without its design in the input, behaving exactly like it until it learns to use it.
     """
     load_cfg = {"actor": True, "critic": True, "optimizer": False, "iteration": False}
-    loaded = torch.load(checkpoint, weights_only=False, map_location="cpu")
+    loaded = read_checkpoint(checkpoint)
     if own_config.is_file():
-        saved = OmegaConf.load(own_config)
+        saved = load_saved_config(own_config, quiet=True)
         if str(saved.robot.name) != str(env.cfg.robot.name):
             raise CheckpointError(f"train.init_checkpoint={checkpoint} was trained on robot {saved.robot.name!r}, "
                                   f"not {env.cfg.robot.name!r}")

@@ -12,6 +12,7 @@ from legged_design.envs.legged_env import LeggedEnv
 from legged_design.rewards import terms
 from legged_design.rewards.manager import NonFiniteRewardError, RewardManager
 from legged_design.rewards.pbrs import PotentialShaping, RewardConfigError
+from legged_design.robots.description import robot_spec
 
 DEFAULT = torch.tensor([0.0, 0.8636, -1.5708, 0.0, 0.8636, -1.5708])
 
@@ -25,7 +26,7 @@ def state(**fields) -> SimpleNamespace:
         joint_pos=DEFAULT.repeat(n, 1), joint_vel=torch.zeros(n, 6), last_joint_vel=torch.zeros(n, 6),
         motor_torque=torch.zeros(n, 6), actions=torch.zeros(n, 6), last_actions=torch.zeros(n, 6),
         foot_contact=torch.ones(n, 2, dtype=torch.bool), terminated=torch.zeros(n, dtype=torch.bool),
-        torque_limit=2.7,
+        torque_limit=robot_spec().actuator.torque_limit, mirror_pairs=terms.mirror_pairs(robot_spec()),
     )
     base.update(fields)
     return SimpleNamespace(**base)
@@ -49,8 +50,8 @@ def test_penalties_on_hand_built_states():
     torch.testing.assert_close(terms.torques(s), torch.tensor([14.0, 0.0]))
     torch.testing.assert_close(terms.torque_sum(s), torch.tensor([6.0, 0.0]))
     torch.testing.assert_close(terms.lin_vel_z(s), torch.tensor([0.25, 0.0]))
-    # 3 N·m is 0.57 above 0.9 × 2.7
-    torch.testing.assert_close(terms.torque_limits(s), torch.tensor([3.0 - 0.9 * 2.7, 0.0]))
+    # Bolt's 2.7 N·m motors (robot.yaml): 3 N·m is 0.57 above 0.9 × 2.7
+    torch.testing.assert_close(terms.torque_limits(s), torch.tensor([0.57, 0.0]))
 
 
 def test_symmetry_is_one_for_a_mirror_symmetric_posture_and_bounded():

@@ -1,4 +1,6 @@
-"""Quasi-static holding torque (analysis/statics.py) on poses that can be checked by hand."""
+"""Quasi-static holding torque (the package analysis/statics) on the robot, on poses that can be checked by hand.
+
+Hand-built cases of each of its modules: ``tests/test_statics_parts.py``."""
 
 from __future__ import annotations
 
@@ -14,7 +16,6 @@ from scipy.optimize import root
 from legged_design.analysis.statics import (
     StaticsError,
     StaticsModel,
-    StaticsOptions,
     check_masses,
     impossible_from,
     nominal_pose,
@@ -23,6 +24,7 @@ from legged_design.analysis.statics import (
     statics_sweep,
     support_lp,
 )
+from legged_design.config.schema import RetrainConfig, StaticsConfig
 from legged_design.design.params import theta_to_joint
 from legged_design.errors import InputError
 from legged_design.paths import RunPaths
@@ -30,6 +32,7 @@ from legged_design.robots.description import load_robot
 from legged_design.stages.statics import resolve_design_file
 
 G = 9.81
+MU = 1.0  # friction coefficient of the LP in these tests
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +42,7 @@ def robot():
 
 @pytest.fixture(scope="module")
 def sm(robot):
-    return StaticsModel(robot, StaticsOptions(random_starts=0))
+    return StaticsModel(robot, StaticsConfig(random_starts=0))
 
 
 def _joint(robot, name: str) -> int:
@@ -65,13 +68,13 @@ def test_a_straight_vertical_leg_needs_no_knee_torque_in_single_support(robot, s
 
     sol = root(lean, np.zeros(2), tol=1e-13)  # the hip angles that make the leg vertical in the world
     assert sol.success and np.abs(lean(sol.x)).max() < 1e-10
-    res = support_lp(sm.pose(q, "single"))
+    res = support_lp(sm.pose(q, "single"), MU)
     assert res.feasible
     assert abs(res.motor_torque[kfe]) < 1e-3  # the reaction passes through the knee axis
     assert abs(res.motor_torque[hfe]) < 1e-3  # ... and through the hip pitch axis: the foot is under the hip
     # the same stance with the knee bent carries the weight on the knee motor
     q[kfe], q[hfe] = -1.0, 0.5
-    bent = support_lp(sm.pose(q, "single"))
+    bent = support_lp(sm.pose(q, "single"), MU)
     assert abs(bent.motor_torque[kfe]) > 0.5
 
 
@@ -79,7 +82,7 @@ def test_double_support_feet_share_the_weight_and_the_base_rows_balance(robot, s
     sm.set_added_mass(2.0)
     ps = nominal_pose(sm, "double")
     np.testing.assert_allclose(ps.q, robot.mirror_joints(ps.q))  # a mirror-symmetric pose
-    res = support_lp(ps, friction=1.0)
+    res = support_lp(ps, friction=MU)
     assert res.feasible
     f = res.forces
     weight = (sm.robot_mass + 2.0) * G
@@ -103,7 +106,7 @@ def test_a_pose_whose_com_is_off_the_foot_cannot_be_held(sm):
     sm.set_added_mass(0.0)
     ps = nominal_pose(sm, "single")
     ps.bias_base = ps.bias_base + np.array([0.0, 0.0, 0.0, 0.5, 0.0, 0.0])  # a moment no foot force can give
-    assert not support_lp(ps).feasible
+    assert not support_lp(ps, MU).feasible
 
 
 def test_the_holding_torque_grows_with_added_mass(sm):
@@ -111,16 +114,16 @@ def test_the_holding_torque_grows_with_added_mass(sm):
         peaks = []
         for m in (0.0, 1.0, 2.0):
             sm.set_added_mass(m)
-            peaks.append(support_lp(nominal_pose(sm, stance)).peak)
+            peaks.append(support_lp(nominal_pose(sm, stance), MU).peak)
         assert peaks[0] < peaks[1] < peaks[2], (stance, peaks)
     # minimised over crouched poses too
-    crouched = StaticsModel(sm.robot, StaticsOptions(random_starts=0, knee_flexion_min=0.8))
+    crouched = StaticsModel(sm.robot, StaticsConfig(random_starts=0, knee_flexion_min=0.8))
     best = []
     for m in (0.0, 2.0):
         crouched.set_added_mass(m)
         opt = optimise_stance(crouched, "double")
         assert opt.result.feasible and np.all(opt.pose.admissible >= -1e-6)
-        assert opt.result.peak <= support_lp(nominal_pose(crouched, "double")).peak + 1e-9
+        assert opt.result.peak <= support_lp(nominal_pose(crouched, "double"), MU).peak + 1e-9
         best.append(opt.result.peak)
     assert best[1] > best[0] + 0.1
 
@@ -128,14 +131,14 @@ def test_the_holding_torque_grows_with_added_mass(sm):
 def test_a_spring_at_rest_in_the_stance_changes_nothing_and_an_offset_shifts_the_knee_by_k_times_it(robot, sm):
     sm.set_added_mass(1.0)
     ps = nominal_pose(sm, "single")  # single support: the foot force is the weight, unique
-    plain = support_lp(ps)
+    plain = support_lp(ps, MU)
     q = ps.q
     hr, hp, kn = q[_joint(robot, "FL_HAA")], q[_joint(robot, "FL_HFE")], q[_joint(robot, "FL_KFE")]
-    at_rest = support_lp(ps, spring=theta_to_joint(np.array([2.0, 2.0, 2.0, hr, hp, kn])))
+    at_rest = support_lp(ps, MU, spring=theta_to_joint(np.array([2.0, 2.0, 2.0, hr, hp, kn])))
     np.testing.assert_allclose(at_rest.motor_torque, plain.motor_torque, atol=1e-9)
     assert at_rest.peak == pytest.approx(plain.peak, abs=1e-9)
     for K, delta in ((1.5, 0.3), (0.7, -0.4)):
-        res = support_lp(ps, spring=theta_to_joint(np.array([0.0, 0.0, K, hr, hp, kn - delta])))
+        res = support_lp(ps, MU, spring=theta_to_joint(np.array([0.0, 0.0, K, hr, hp, kn - delta])))
         shift = res.motor_torque - plain.motor_torque
         knees = [_joint(robot, "FL_KFE"), _joint(robot, "FR_KFE")]
         np.testing.assert_allclose(shift[knees], K * delta, atol=1e-9)  # τ_motor = τ + K (q - q0)
@@ -145,7 +148,7 @@ def test_a_spring_at_rest_in_the_stance_changes_nothing_and_an_offset_shifts_the
     psd = nominal_pose(sm, "double")
     qd = psd.q
     spring = theta_to_joint(np.array([2.0, 2.0, 2.0, qd[0], qd[1], qd[2]]))
-    assert support_lp(psd, spring=spring).peak == pytest.approx(support_lp(psd).peak, abs=1e-9)
+    assert support_lp(psd, MU, spring=spring).peak == pytest.approx(support_lp(psd, MU).peak, abs=1e-9)
 
 
 def test_the_lp_finds_the_best_squeeze_force_in_double_support(robot, sm):
@@ -154,7 +157,7 @@ def test_the_lp_finds_the_best_squeeze_force_in_double_support(robot, sm):
     q = ps.q
     spring = theta_to_joint(np.array([1.0, 0.5, 2.0, q[0] + 0.4, q[1] - 0.3, q[2] + 0.5]))
     K, q0 = spring
-    res = support_lp(ps, friction=0.8, spring=spring)
+    res = support_lp(ps, 0.8, spring=spring)
     assert res.feasible
     # every admissible distribution is the LP's plus a squeeze force along the line between the feet
     f0 = res.forces.reshape(-1)
@@ -173,25 +176,25 @@ def test_the_lp_finds_the_best_squeeze_force_in_double_support(robot, sm):
 def test_the_design_box_lp_never_does_worse_than_no_spring(sm):
     from legged_design.design.params import default_bounds
 
-    sm.set_added_mass(3.0)
+    sm.set_added_mass(3.5)
     ps = nominal_pose(sm, "double")
-    plain, boxed = support_lp(ps), support_lp(ps, box=default_bounds())
+    plain, boxed = support_lp(ps, MU), support_lp(ps, MU, box=default_bounds())
     assert boxed.peak < plain.peak - 1.0  # a 2 N·m/rad spring can carry the crouched stance
     assert default_bounds().contains(boxed.theta)
     # the design it reports gives the torques it reports
-    again = support_lp(ps, spring=theta_to_joint(boxed.theta))
+    again = support_lp(ps, MU, spring=theta_to_joint(boxed.theta))
     assert again.peak <= boxed.peak + 1e-6
 
 
 def test_impossible_from_is_the_first_mass_above_the_limit():
-    assert impossible_from([0.0, 1.0, 2.0], [1.0, 3.0, 2.0], 2.5) == 1.0
-    assert impossible_from([2.0, 0.0, 1.0], [3.0, 1.0, math.inf], 2.5) == 1.0
+    assert impossible_from([0.0, 1.0, 2.0], [1.0, 3.5, 2.0], 2.5) == 1.0
+    assert impossible_from([2.0, 0.0, 1.0], [3.5, 1.0, math.inf], 2.5) == 1.0
     assert impossible_from([0.0, 1.0], [1.0, 2.0], 2.5) is None
 
 
 @pytest.fixture(scope="module")
 def sweep(robot):
-    return statics_sweep(robot, [0.0, 1.0, 2.0], None, options=StaticsOptions(random_starts=0, knee_flexion_min=0.8))
+    return statics_sweep(robot, [0.0, 1.0, 2.0], None, StaticsConfig(random_starts=0, knee_flexion_min=0.8))
 
 
 def test_the_no_spring_impossible_from_mass_is_monotone_in_the_motor_limit(sweep):
@@ -218,11 +221,12 @@ def test_bad_input_is_one_line_naming_it(tmp_path, robot):
     with pytest.raises(InputError, match=r"statics\.masses"):
         check_masses([0.0, -1.0])
     with pytest.raises(StaticsError, match="must be a finite number >= 0"):
-        statics_sweep(robot, [-0.5], None)
+        statics_sweep(robot, [-0.5], None, StaticsConfig())
     missing = tmp_path / "nope.json"
     with pytest.raises(InputError, match="nope.json.*not found") as err:
         read_design_file(missing)
     assert "\n" not in str(err.value) and "statics.design_file" in str(err.value)
+    assert "retrain.design_mass" in str(err.value)
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
     with pytest.raises(InputError, match="bad.json.*malformed.*not valid JSON"):
@@ -230,21 +234,23 @@ def test_bad_input_is_one_line_naming_it(tmp_path, robot):
     bad.write_text(json.dumps({"hip_roll": {"stiffness": 1.0, "rest_angle": 0.0}}))
     with pytest.raises(InputError, match="bad.json.*lacks group 'hip_pitch'"):
         read_design_file(bad)
-    with pytest.raises(StaticsError, match="friction"):
-        StaticsOptions(friction=0.0).check()
+    with pytest.raises(StaticsError, match="stance 'triple' is unknown"):
+        StaticsModel(robot, StaticsConfig()).pose(robot.default_joint_pos, "triple")
 
 
-def test_the_design_file_defaults_to_the_runs_3kg_design(tmp_path):
+def test_the_design_file_defaults_to_the_runs_design_at_the_design_mass(tmp_path):
     paths = RunPaths(tmp_path / "run")
-    assert resolve_design_file("", paths) is None
-    paths.theta(3.0).parent.mkdir(parents=True)
-    paths.theta(3.0).write_text("{}")
-    assert resolve_design_file("", paths) == paths.theta(3.0)
-    assert resolve_design_file("/x/theta.json", paths).as_posix() == "/x/theta.json"
+    mass = RetrainConfig().design_mass  # the one key of the design mass
+    assert resolve_design_file("", paths, mass) is None
+    paths.theta(mass).parent.mkdir(parents=True)
+    paths.theta(mass).write_text("{}")
+    assert resolve_design_file("", paths, mass) == paths.theta(mass)
+    assert resolve_design_file("", paths, mass + 1.0) is None  # another mass: another design, absent
+    assert resolve_design_file("/x/theta.json", paths, mass).as_posix() == "/x/theta.json"
 
 
 @pytest.mark.parametrize(("override", "expected"), [
-    ("statics.masses=[0.0,-1.0]", r"-1\.0.*statics\.masses.*>= 0"),
+    ("statics.masses=[0.0,-1.0]", r"(?=.*-1\.0)(?=.*statics\.masses).*>= 0"),  # the config's range check
     ("statics.design_file=/no/such/theta.json", r"/no/such/theta\.json.*statics\.design_file.*not found"),
 ])
 def test_the_stage_refuses_bad_input_in_one_line(monkeypatch, capsys, tmp_path, override, expected):

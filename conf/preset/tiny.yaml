@@ -1,5 +1,5 @@
 # @package _global_
-# Smoke-test size for tests and CI: exercises every code path in seconds.
+# Smoke-test size for tests and CI: every code path of the method in seconds (sizes only).
 preset: tiny
 env:
   num_envs: 16
@@ -7,6 +7,11 @@ train:
   max_iterations: 2
   num_steps_per_env: 8
   save_interval: 1
+selection:
+  num_envs: 2
+  duration_s: 0.3
+  settle_s: 0.1
+  max_candidates: 2
 play:
   num_envs: 4
   duration_s: 0.5
@@ -14,11 +19,11 @@ play:
   video_seconds: 0.3
 rollout:
   num_envs: 4
-  force: true   # two-iteration policies fall
   duration_s: 0.5
   settle_s: 0.1
+  fine_tune_iterations: 1
 design:
-  bo: {model: composite, budget: 6, num_initial: 4, num_restarts: 2, raw_samples: 32}
+  bo: {budget: 6, num_initial: 4, num_restarts: 2, raw_samples: 32}
 retrain:
   max_iterations: 1
 velocity:
@@ -26,7 +31,6 @@ velocity:
   duration_s: 0.3
   settle_s: 0.1
   v_max: 0.4
-  v_step: 0.2
 cot:
   num_envs: 2
   duration_s: 0.3

@@ -21,15 +21,3 @@ scales:
   orientation_kernel: 1.0
   base_height_kernel: 1.0
   joint_regularization: 0.5
-potentials: {}
-pbrs_gamma: 1.0
-only_positive_rewards: false
-tracking_sigma: 0.1          # exp(-err²/σ); the sharper kernel removes the undershoot of 0.25 (docs/RESULTS.md)
-tracking_ang_sigma: 0.25     # yaw rate: a sharp kernel gives a policy that turns the wrong way no gradient
-step_at_zero_command: true   # step in place at a zero command, as the pbrs preset
-kernel_sigma: 0.5
-base_height_target: 0.32
-feet_air_time_target: 0.25
-soft_dof_pos_limit: 0.9
-soft_torque_limit: 0.9
-max_contact_force: 50.0

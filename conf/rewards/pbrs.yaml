@@ -22,14 +22,3 @@ potentials:
   orientation_kernel: 2.0
   base_height_kernel: 2.0
   joint_regularization: 1.0
-pbrs_gamma: 1.0
-only_positive_rewards: false
-tracking_sigma: 0.1          # exp(-err²/σ); the sharper kernel removes the undershoot of 0.25 (docs/RESULTS.md)
-tracking_ang_sigma: 0.25     # yaw rate: a sharp kernel gives a policy that turns the wrong way no gradient
-step_at_zero_command: true   # step in place at a zero command (point feet: a two-foot stance is not statically stable)
-kernel_sigma: 0.5
-base_height_target: 0.32
-feet_air_time_target: 0.25
-soft_dof_pos_limit: 0.9
-soft_torque_limit: 0.9
-max_contact_force: 50.0

@@ -44,7 +44,8 @@ def slice_designs(bounds: DesignBounds, resolution: int) -> tuple[np.ndarray, np
     return np.concatenate(rows), k_axes, q_axes
 
 
-def design_map(objective: ClosedLoopObjective, bounds: DesignBounds, resolution: int) -> dict[str, Any]:
+def design_map(objective: ClosedLoopObjective, bounds: DesignBounds, resolution: int,
+               max_fall_rate: float) -> dict[str, Any]:
     """Run every slice design and the no-spring reference with ``objective``'s policy; the result holds, per
     group, the K and q0 axes and each metric of :data:`MAP_METRICS` as an ``r × r`` grid (K rows, q0 columns)."""
     thetas, k_axes, q_axes = slice_designs(bounds, resolution)
@@ -62,7 +63,8 @@ def design_map(objective: ClosedLoopObjective, bounds: DesignBounds, resolution:
         "added_mass": objective.added_mass, "command": objective.command, "robots_per_design": objective.robots,
         "duration_s": objective.duration_s, "resolution": resolution,
         "no_spring": {m: float(parts[m][0]) for m in MAP_METRICS},
-        "share_of_designs_walking": float(np.mean(falls <= 0.05)),
+        "max_fall_rate": float(max_fall_rate),
+        "share_of_designs_walking": float(np.mean(falls <= max_fall_rate)),
         "groups": groups,
     }
 

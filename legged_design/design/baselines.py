@@ -48,6 +48,9 @@ from scipy.stats import qmc
 from legged_design.design.objective import Objective, evaluate_objective
 from legged_design.design.params import GROUP_NAMES, JOINT_GROUP, DesignBounds
 
+MIN_START_SEPARATION = 0.05
+"""Least distance between two polish starts, in the unit cube of the design box (5 % of its side)."""
+
 
 def _costs(objective: Objective, theta: np.ndarray, batch: int = 4096) -> np.ndarray:
     out = [evaluate_objective(objective, torch.as_tensor(theta[s : s + batch], dtype=torch.float64))[0]
@@ -331,10 +334,10 @@ def dense_reference_optimum(
     n_eval = len(c)
     order = np.argsort(c)
     starts: list[np.ndarray] = []
-    for i in order:  # best distinct points (at least 5 % of the cube apart)
+    for i in order:  # best distinct points
         if len(starts) >= polish_starts:
             break
-        if all(np.linalg.norm(u[i] - s) > 0.05 for s in starts):
+        if all(np.linalg.norm(u[i] - s) > MIN_START_SEPARATION for s in starts):
             starts.append(u[i])
     if extra_starts is not None:
         for t in np.atleast_2d(np.asarray(extra_starts, dtype=np.float64)):

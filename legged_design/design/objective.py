@@ -235,7 +235,7 @@ class RolloutObjective:
         tau = ro.tau[:, :-1][step]
         d = qb - qa
         qbar = 0.5 * (qa + qb)
-        qsq = (qa * qa + qa * qb + qb * qb) / 3.0  # exact mean of q^2 over the step (q linear in time)
+        qsq = (qa * qa + qa * qb + qb * qb) / 3  # exact mean of q^2 over the step (q linear in time)
         f64 = {"dtype": torch.float64, "device": self.device}
         # sum over steps of W_k = tau d + K qbar d - c d  (qbar d = d(q^2)/2 telescopes: exact spring work)
         self._S_td = torch.as_tensor((tau * d).sum(0), **f64)
@@ -498,7 +498,7 @@ def reference_cost(rollout: Rollout, theta: np.ndarray, cfg: ObjectiveConfig | N
         ej = np.abs(W).sum(0) / T_tot
     else:
         scale = cfg.joule_factor * actuator.joule_scale
-        ej = scale * (A * A + A * B + B * B / 3.0).sum(0) * rollout.dt / T_tot
+        ej = scale * (A * A + A * B + B * B / 3).sum(0) * rollout.dt / T_tot
     energy = float(ej.sum())
     return {"cost": robust + cfg.alpha * energy, "robust_max": robust, "energy": energy,
             "robust_max_joint": rj, "energy_joint": ej}

@@ -135,6 +135,11 @@ class Rollout:
             meta=dict(self.meta),
         )
 
+SYNTHETIC_THETA_STAR = (0.3, 1.2, 0.8, 0.05, 0.45, -0.9)
+"""The spring design (K_hr, K_hp, K_kn, q0_hr, q0_hp, q0_kn) a synthetic roll-out is built around by default."""
+SYNTHETIC_SPIKE = 3.0
+"""Size of the torque spikes of a synthetic roll-out [N·m]."""
+
 
 def sidecar_path(npz_path: str | Path) -> Path:
     """The JSON provenance file next to a roll-out: ``mass_3.npz`` -> ``mass_3.json``."""
@@ -349,7 +354,7 @@ def synthetic_rollout(
     dt = 1.0 / rate_hz
     t = np.arange(T) * dt
     if theta_star is None:
-        theta_star = np.array([0.3, 1.2, 0.8, 0.05, 0.45, -0.9])
+        theta_star = np.array(SYNTHETIC_THETA_STAR)
     K, q0 = theta_to_joint(np.asarray(theta_star, dtype=np.float64))
     pose = np.array([0.0, 0.4, -0.8, 0.0, 0.4, -0.8])
     amp1 = np.array([0.08, 0.35, 0.45, 0.08, 0.35, 0.45]) if amplitude is None else np.asarray(amplitude, float)
@@ -369,7 +374,7 @@ def synthetic_rollout(
         tau = tau + r
     if spike_fraction > 0.0:
         spikes = rng.random(tau.shape) < spike_fraction
-        tau = tau + spikes * rng.choice([-3.0, 3.0], size=tau.shape)
+        tau = tau + spikes * rng.choice([-SYNTHETIC_SPIKE, SYNTHETIC_SPIKE], size=tau.shape)
     valid = np.ones((n_robots, T), dtype=bool)
     n_fall = int(round(fall_fraction * n_robots))
     for r_i in rng.choice(n_robots, size=n_fall, replace=False):

@@ -28,7 +28,8 @@ from omegaconf import DictConfig, OmegaConf
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
-from legged_design.config.schema import EnvConfig, RewardsConfig
+from legged_design.config.saved import missing_keys
+from legged_design.config.schema import EnvConfig, RewardsConfig, motor_torque_limit
 from legged_design.control import ControlError, ControlLaw, check_spring, make_control_law
 from legged_design.design.params import NUM_PARAMS, DesignBounds, theta_to_joint
 from legged_design.envs.commands import CommandGenerator
@@ -38,14 +39,23 @@ from legged_design.envs.observations import ObservationGroup
 from legged_design.envs.quaternion import from_yaw, rotate_inverse
 from legged_design.errors import ConfigError
 from legged_design.rewards.manager import RewardManager
+from legged_design.rewards.terms import mirror_pairs
 from legged_design.robots.description import RobotDescription, load_robot
 from legged_design.sim import make_sim
 
 
-def _plain(node: Any, schema: type) -> Any:
-    """An OmegaConf node as an instance of its schema dataclass (a saved, untyped ``config.yaml`` is validated
-    against ``schema`` on the way); anything else unchanged."""
+def _plain(node: Any, schema: type, where: str) -> Any:
+    """An OmegaConf node as an instance of its schema dataclass (an untyped node is validated against ``schema``
+    on the way); anything else unchanged. A node that lacks a key of the schema is refused, never completed with
+    a default it was not run with: a saved ``config.yaml`` is loaded with
+    :func:`legged_design.config.saved.load_saved_config`, which fills and names missing keys."""
     if isinstance(node, DictConfig):
+        missing = missing_keys(node, schema)
+        if missing:
+            raise ConfigError(f"{where} lacks the key{'s' if len(missing) > 1 else ''} "
+                              f"{', '.join(where + '.' + k for k in missing[:5])}; load saved configurations with "
+                              "legged_design.config.saved.load_saved_config (it fills them from the schema, "
+                              "and says so)")
         return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(schema), node))
     return node
 
@@ -69,7 +79,7 @@ class LeggedEnv(VecEnv):
     def __init__(self, cfg: Any, num_envs: int | None = None, device: str = "cpu") -> None:
         self.cfg = cfg
         # plain dataclass copies for the per-step reads (an OmegaConf attribute read costs microseconds)
-        env_cfg = _plain(cfg.env, EnvConfig)
+        env_cfg = _plain(cfg.env, EnvConfig, "env")
         self.env_cfg = env_cfg
         self.device = torch.device(device)
         self.num_envs = int(num_envs if num_envs is not None else env_cfg.num_envs)
@@ -83,13 +93,12 @@ class LeggedEnv(VecEnv):
         c = cfg.control
         self.law: ControlLaw = make_control_law(
             c.type, c.spring_base, self.robot.joint_names, self.robot.default_joint_pos,
-            dict(c.action_scale), dict(c.kp), dict(c.kd), float(c.torque_limit),
+            dict(c.action_scale), dict(c.kp), dict(c.kd), motor_torque_limit(cfg),
         )
         model = self.robot.load_model()
         model.opt.timestep = float(env_cfg.sim_dt)
         self.law.configure_model(model)
-        # a config saved before the ``sim`` node existed runs on the default backend
-        self.sim = make_sim(model, self.num_envs, getattr(cfg, "sim", None), int(env_cfg.num_threads))
+        self.sim = make_sim(model, self.num_envs, cfg.sim, int(env_cfg.num_threads))
         self.decimation = int(env_cfg.decimation)
         if self.decimation < 1:
             raise ValueError(f"env.decimation={self.decimation} must be at least 1")
@@ -103,9 +112,10 @@ class LeggedEnv(VecEnv):
         self.default_joint_pos = torch.tensor(self.robot.default_joint_pos, dtype=torch.float32)
         self.mirror_index = torch.as_tensor(self.robot.mirror_index)
         self.mirror_sign = torch.tensor(self.robot.mirror_sign, dtype=torch.float32)
-        self.torque_limit = float(c.torque_limit)
+        self.mirror_pairs = mirror_pairs(self.robot)
+        self.torque_limit = motor_torque_limit(cfg)
         # the drive's torque-speed envelope, applied per substep through each simulation's actuator force range
-        self.motor_envelope = bool(getattr(c, "motor_envelope", False))
+        self.motor_envelope = bool(c.motor_envelope)
         self._forcerange = self.sim.expand("actuator_forcerange") if self.motor_envelope else None
         self._envelope_bound = np.zeros(self.num_envs)  # per robot: joint-substeps the envelope bound the torque
         self._envelope_substeps = 0
@@ -134,9 +144,7 @@ class LeggedEnv(VecEnv):
             raise ValueError(f"env.domain_rand.added_mass_range=[{lo}, {hi}] must satisfy 0 <= low <= high")
         self.added_mass_hi = float(dr.added_mass_start if dr.added_mass_curriculum else hi)
         self.added_mass_lo = float(lo)
-        mode = str(getattr(dr, "added_mass_curriculum_mode", "global"))
-        if mode not in ("global", "per_robot"):
-            raise ConfigError(f"env.domain_rand.added_mass_curriculum_mode={mode!r}; valid: global, per_robot")
+        mode = str(dr.added_mass_curriculum_mode)
         self.mass_levels: MassLevels | None = None
         if dr.added_mass_curriculum and mode == "per_robot":
             self.mass_levels = MassLevels(self.num_envs, lo, hi, float(dr.added_mass_step),
@@ -173,12 +181,12 @@ class LeggedEnv(VecEnv):
         self._top_tracking = 0.0
         self._top_steps = 0
 
-        self.reward_cfg = _plain(cfg.rewards, RewardsConfig)
+        self.reward_cfg = _plain(cfg.rewards, RewardsConfig, "rewards")
         self.reward_manager = RewardManager(
             dict(cfg.rewards.scales), dict(cfg.rewards.potentials), self.dt, n,
             float(cfg.rewards.pbrs_gamma), bool(cfg.rewards.only_positive_rewards),
         )
-        self._promote_terms = [str(t) for t in getattr(dr, "added_mass_promote_terms", ["tracking_lin_vel"])]
+        self._promote_terms = [str(t) for t in dr.added_mass_promote_terms]
         if self.mass_levels is not None:
             missing = [t for t in self._promote_terms if t not in self.reward_manager.scales]
             if missing or not self._promote_terms:

@@ -121,8 +121,8 @@ class ObservationGroup:
             if name not in OBS_TERMS:
                 raise ObservationError(f"unknown observation term {name!r}; valid: {', '.join(OBS_TERMS)}")
             self.names.append(name)
-            self.scales.append(float(getattr(cfg, "scale", 1.0)))
-            self.noises.append(float(getattr(cfg, "noise", 0.0)) * noise_level if noise else 0.0)
+            self.scales.append(float(cfg.scale))
+            self.noises.append(float(cfg.noise) * noise_level if noise else 0.0)
         if not self.names:
             raise ObservationError("an observation group needs at least one term")
         self.dims = [OBS_TERMS[n].dim(env) for n in self.names]

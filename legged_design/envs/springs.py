@@ -52,7 +52,7 @@ def spring_from_theta_file(path: str | Path, robot: RobotDescription) -> tuple[n
 
 def spring_from_config(spring_cfg: Any, robot: RobotDescription) -> tuple[np.ndarray, np.ndarray]:
     """(K, q0) per joint from ``control.spring``: its ``theta_file`` when set, else the substring maps."""
-    if getattr(spring_cfg, "theta_file", ""):
+    if spring_cfg.theta_file:
         k, q0 = spring_from_theta_file(spring_cfg.theta_file, robot)
     else:
         k = robot.match_joints(dict(spring_cfg.stiffness), "control.spring.stiffness", fill=0.0)

@@ -164,6 +164,34 @@ def stand_still(env: Any) -> torch.Tensor:
 
 
 # ---------------------------------------------------------------- paper: symmetry, and PBRS potentials
+def mirror_pairs(robot: Any) -> dict[str, tuple[int, int, float]]:
+    """Spring group name → (left joint index, right joint index, mirror sign of the left joint), from the robot's
+    ``robot.yaml`` (``spring_groups``, ``joints``, ``mirror_sign``): the joint pairs the symmetry terms compare."""
+    return {g.name: (robot.joint_index(g.left), robot.joint_index(g.right),
+                     float(robot.mirror_sign[robot.joint_index(g.left)])) for g in robot.spring_groups}
+
+
+def _pair_deviation(env: Any, group: str) -> tuple[torch.Tensor, torch.Tensor, float]:
+    """(left, right) joint angles of ``group`` minus their default, and the pair's mirror sign."""
+    left, right, sign = env.mirror_pairs[group]
+    q, d = env.joint_pos, env.default_joint_pos
+    return q[:, left] - d[left], q[:, right] - d[right], sign
+
+
+def _mirror_error(env: Any, group: str) -> torch.Tensor:
+    """How far a pair is from a mirror-image posture: left − sign·right (for a hip-roll pair whose axes both point
+    forward, sign −1: q_L + q_R)."""
+    left, right, sign = _pair_deviation(env, group)
+    return left - sign * right
+
+
+def _antiphase_error(env: Any, group: str) -> torch.Tensor:
+    """How far a pair is from swinging in antiphase about its default: left + sign·right (hip pitch, sign +1:
+    the sum of the two deviations)."""
+    left, right, sign = _pair_deviation(env, group)
+    return left + sign * right
+
+
 def symmetry(env: Any) -> torch.Tensor:
     """Left/right symmetry of hip roll and hip pitch (paper Eq. 5, made sensible).
 
@@ -178,10 +206,8 @@ def symmetry(env: Any) -> torch.Tensor:
 
     The paper's 1/(2·noise_scale) prefactor becomes the ½ average; σ is ``rewards.kernel_sigma``.
     """
-    q, d, sigma = env.joint_pos, env.default_joint_pos, env.reward_cfg.kernel_sigma
-    roll = q[:, 0] + q[:, 3]
-    pitch = (q[:, 1] - d[1]) + (q[:, 4] - d[4])
-    return 0.5 * (_kernel(roll, sigma) + _kernel(pitch, sigma))
+    sigma = env.reward_cfg.kernel_sigma
+    return 0.5 * (_kernel(_mirror_error(env, "hip_roll"), sigma) + _kernel(_antiphase_error(env, "hip_pitch"), sigma))
 
 
 def orientation_kernel(env: Any) -> torch.Tensor:
@@ -201,10 +227,10 @@ def joint_regularization(env: Any) -> torch.Tensor:
     ¼ [exp(−q_L,HAA²/σ) + exp(−q_R,HAA²/σ) + exp(−(q_L,HAA + q_R,HAA)²/σ)
        + exp(−((q_L,HFE − d) + (q_R,HFE − d))²/σ)]
     """
-    q, d, sigma = env.joint_pos, env.default_joint_pos, env.reward_cfg.kernel_sigma
-    pitch = (q[:, 1] - d[1]) + (q[:, 4] - d[4])
-    return 0.25 * (_kernel(q[:, 0], sigma) + _kernel(q[:, 3], sigma) + _kernel(q[:, 0] + q[:, 3], sigma)
-                   + _kernel(pitch, sigma))
+    sigma = env.reward_cfg.kernel_sigma
+    left, right, _ = _pair_deviation(env, "hip_roll")
+    return 0.25 * (_kernel(left, sigma) + _kernel(right, sigma) + _kernel(_mirror_error(env, "hip_roll"), sigma)
+                   + _kernel(_antiphase_error(env, "hip_pitch"), sigma))
 
 
 #: All reward terms by name. ``STATEFUL`` terms depend on the step history, so they cannot be potentials.

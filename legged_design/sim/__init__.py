@@ -23,15 +23,15 @@ def check_backend(backend: str) -> str:
     return backend
 
 
-def make_sim(model: mujoco.MjModel, num_envs: int, sim_cfg: Any = None, num_threads: int = 0) -> Any:
-    """The simulator of ``num_envs`` copies of ``model`` that ``sim_cfg`` (a ``SimConfig``-like node, or None
-    for the defaults) selects. ``num_threads`` sizes the mujoco_batch thread pool (``env.num_threads``)."""
-    backend = check_backend(str(getattr(sim_cfg, "backend", "mujoco_batch")))
+def make_sim(model: mujoco.MjModel, num_envs: int, sim_cfg: Any, num_threads: int = 0) -> Any:
+    """The simulator of ``num_envs`` copies of ``model`` that ``sim_cfg`` (a ``SimConfig`` or its node) selects.
+    ``num_threads`` sizes the mujoco_batch thread pool (``env.num_threads``)."""
+    backend = check_backend(str(sim_cfg.backend))
     if backend == "mujoco_batch":
         from legged_design.sim.batch_sim import BatchSim
 
         return BatchSim(model, num_envs, num_threads)
     from legged_design.sim.warp_sim import WarpSim
 
-    return WarpSim(model, num_envs, device=str(getattr(sim_cfg, "device", "cpu")),
-                   nconmax=int(getattr(sim_cfg, "nconmax", 0)), njmax=int(getattr(sim_cfg, "njmax", 0)))
+    return WarpSim(model, num_envs, device=str(sim_cfg.device), nconmax=int(sim_cfg.nconmax),
+                   njmax=int(sim_cfg.njmax))

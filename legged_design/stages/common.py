@@ -15,7 +15,8 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from legged_design.analysis.sweep_cache import cached_sweep  # noqa: F401 - re-exported for the stages
-from legged_design.config import CONF_DIR, check_known_keys
+from legged_design.config import CONF_DIR
+from legged_design.config.schema import check_config
 from legged_design.errors import InputError
 from legged_design.jsonio import write_json  # noqa: F401 - re-exported for the stages
 
@@ -25,7 +26,8 @@ def stage_main(func: Callable[[DictConfig], Any]) -> Callable[[], Any]:
 
     Input errors print one line naming the key or file and the fix, and exit with status 2, never a traceback:
     an :class:`~legged_design.errors.InputError` raised by the stage, a key the schema does not know (also one
-    added with ``+``), and Hydra's own composition errors (unknown key, wrong type, missing config group
+    added with ``+``), a value outside its declared range (checked before the stage runs), and Hydra's own
+    composition errors (unknown key, wrong type, missing config group
     option). Any other exception is a programming error and keeps its traceback. ``LEGGED_DESIGN_DEBUG=1``
     shows the traceback of input errors too.
     """
@@ -33,7 +35,7 @@ def stage_main(func: Callable[[DictConfig], Any]) -> Callable[[], Any]:
     @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
     def _main(cfg: DictConfig) -> Any:
         try:  # inside the job, so that Hydra does not report the failed job in lines of its own
-            check_known_keys(cfg)
+            check_config(cfg)  # unknown keys, values out of range: before any input is read
             return func(cfg)
         except InputError as err:
             _fail(err, str(err))

@@ -1,20 +1,17 @@
 # Translation- and heading-invariant policy input: 27 values + gait clock 2 + previous action 6 = 35
 # (envs/observations.py).
 policy:
-  base_height: {scale: 1.0, noise: 0.01}
+  base_height: {noise: 0.01}
   base_lin_vel: {scale: 2.0, noise: 0.1}
   base_ang_vel: {scale: 0.25, noise: 0.2}
-  projected_gravity: {scale: 1.0, noise: 0.05}
-  commands: {scale: 2.0, noise: 0.0}
-  joint_pos: {scale: 1.0, noise: 0.01}
+  projected_gravity: {noise: 0.05}
+  commands: {scale: 2.0}
+  joint_pos: {noise: 0.01}
   joint_vel: {scale: 0.05, noise: 1.5}
-  foot_contact: {scale: 1.0, noise: 0.0}
-  gait_phase: {scale: 1.0, noise: 0.0}
-  last_action: {scale: 1.0, noise: 0.0}
+  foot_contact: {}
+  gait_phase: {}
+  last_action: {}
 critic_extra:
-  friction: {scale: 1.0}
+  friction: {}
   added_mass: {scale: 0.5}
-  spring: {scale: 1.0}
-add_noise: true
-noise_level: 1.0
-clip: 100.0
+  spring: {}

@@ -1,0 +1,164 @@
+"""Configuration schemas of training: the PPO runner, checkpoint selection, evaluation play, the retraining.
+
+The defaults here are the project's method at the size of a 2-core CPU (``preset=quick``); ``preset=paper`` and
+``preset=tiny`` change sizes only (robots, iterations, seeds, widths), never the method.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+from legged_design.config.checks import (
+    Check,
+    Relation,
+    _field,
+    choice,
+    count,
+    fraction,
+    nonneg,
+    positive,
+    relation,
+)
+from legged_design.config.commands import COMMAND_NAMES
+
+#: Variants of the retraining.
+VARIANTS: tuple[str, ...] = ("pea", "baseline")
+
+
+def widths(default: list[int]) -> Any:
+    """Hidden layer widths: a non-empty list of integers >= 1."""
+    return _field(default, Check(lo=1, integer=True, min_length=1))
+
+
+def seeds(default: list[int]) -> Any:
+    """A non-empty list of seeds (integers >= 0)."""
+    return _field(default, Check(lo=0, integer=True, min_length=1))
+
+
+@dataclass
+class AlgorithmConfig:
+    class_name: str = "PPO"
+    learning_rate: float = positive(1.0e-3)
+    num_learning_epochs: int = count(5)
+    num_mini_batches: int = count(4)
+    clip_param: float = positive(0.2)
+    gamma: float = fraction(0.99)
+    lam: float = fraction(0.95)
+    value_loss_coef: float = nonneg(1.0)
+    entropy_coef: float = nonneg(0.01)
+    max_grad_norm: float = positive(1.0)
+    schedule: str = choice("adaptive", ("adaptive", "fixed"))
+    desired_kl: float = positive(0.01)
+    use_clipped_value_loss: bool = True
+    symmetry_cfg: Any = None
+    """rsl_rl's symmetry extension, e.g. {use_data_augmentation: true, data_augmentation_func:
+    legged_design.envs.symmetry:mirror_augmentation}; null disables it."""
+
+
+@dataclass
+class ModelConfig:
+    class_name: str = "MLPModel"
+    hidden_dims: list[int] = widths([128, 128])
+    activation: str = "elu"
+    obs_normalization: bool = True
+    distribution_cfg: Any = None
+
+
+@dataclass
+class TrainConfig:
+    """rsl_rl OnPolicyRunner + PPO (rsl-rl-lib 6.x)."""
+
+    max_iterations: int = count(450)
+    num_steps_per_env: int = count(24)
+    save_interval: int = count(50)
+    init_at_random_ep_len: bool = True
+    torch_threads: int = count(0, lo=0)
+    """Threads for torch (0: all cores). The simulator waits while torch works, so they do not compete
+    (docs/RESULTS.md, PPO threads)."""
+    algorithm: AlgorithmConfig = field(default_factory=AlgorithmConfig)
+    actor: ModelConfig = field(
+        default_factory=lambda: ModelConfig(
+            distribution_cfg={"class_name": "GaussianDistribution", "init_std": 0.5, "std_type": "scalar"}
+        )
+    )
+    critic: ModelConfig = field(default_factory=ModelConfig)
+    resume: bool = True
+    """Continue from the last checkpoint of the run directory when one exists."""
+    init_checkpoint: str = ""
+    """Start the weights from this checkpoint (fine-tuning), e.g. the baseline policy for retraining."""
+
+
+@dataclass
+class SelectionConfig:
+    """Which checkpoint of a finished training run later stages use (``legged_design.analysis.selection``)."""
+
+    enabled: bool = True
+    """Judge the last ``max_candidates`` checkpoints on held-out episodes and keep the latest that meets
+    ``task.max_fall_rate`` on every command; off: the newest checkpoint."""
+    commands: list[str] = choice(["walk_0.3", "stand", "turn_0.5"], COMMAND_NAMES)
+    """Commands judged (names of ``legged_design.config.commands.EVAL_COMMANDS``)."""
+    added_mass: float = nonneg(0.0)
+    """Added base mass [kg] of the judgement, unless the run trained at one fixed mass (then that one)."""
+    num_envs: int = count(50)
+    """Robots per command."""
+    duration_s: float = positive(10.0)
+    settle_s: float = nonneg(1.0)
+    max_fall_rate: float = fraction(0.05)
+    """Transitional: read ``task.max_fall_rate``."""
+    max_candidates: int = count(4)
+    """Trained checkpoints judged (the last ones); a fine-tune's initial weights are judged after them when
+    they fit its network."""
+    seed_offset: int = count(1000, lo=0)
+    """The judging episodes use seed + this, so that no later evaluation meets the same ones."""
+
+
+@dataclass
+class PlayConfig:
+    stage: str = choice("train", ("train", "retrain"))
+    """Which trained policy to evaluate: ``train`` or ``retrain``."""
+    num_envs: int = count(50)
+    duration_s: float = positive(10.0)
+    settle_s: float = nonneg(2.0)
+    commands: list[list[float]] = _field([[0.3, 0.0, 0.0], [0.6, 0.0, 0.0], [0.0, 0.0, 0.5]],
+                                         Check(row_length=3, min_length=1))
+    """(vx, vy, yaw rate) commands evaluated one after the other."""
+    added_mass: float = nonneg(0.0)
+    video: bool = True
+    video_seconds: float = positive(6.0)
+    export: bool = True
+    checkpoint: str = ""
+    """Checkpoint to load; empty = the selected (or last) one of ``<run_dir>/<stage>/``."""
+
+
+@dataclass
+class RetrainConfig:
+    design_mass: float = nonneg(3.0)
+    """The design mass [kg]: the spring of ``design/<mass>/theta.json`` is retrained with added mass up to this
+    value, and the velocity, statics, payload and co-design stages judge the design there. The one key of it."""
+    theta_file: str = ""
+    """An explicit design file instead of ``design/<mass>/theta.json``."""
+    variants: list[str] = choice(["pea", "baseline"], VARIANTS)
+    """``pea`` (control type S with the design's spring) and ``baseline`` (same recipe, no spring)."""
+    seeds: list[int] = seeds([0, 1, 2])
+    max_iterations: int = count(200)
+    max_lin_vel_x: float = positive(4.0)
+    """Ceiling of the forward-velocity curriculum [m/s]."""
+    fine_tune: bool = True
+    """Start from the trained policy (``train/``), PEA and baseline alike, instead of from scratch."""
+    mass_below_fraction: float = fraction(0.25)
+    """With ``mass_curriculum`` on per-robot levels: share of the retraining episodes drawn below the robot's band
+    (``env.domain_rand.added_mass_below_fraction``), so that policies pushed to heavy payloads keep the light
+    ones (docs/RESULTS.md, payload training)."""
+    mass_above_fraction: float = fraction(0.0)
+    """With ``mass_curriculum`` on per-robot levels: share of the retraining episodes drawn above the robot's
+    band, up to the range's top (``env.domain_rand.added_mass_above_fraction``)."""
+    mass_curriculum: bool = False
+    """``false``: every episode draws its mass uniformly from 0 to the top of the range (plain domain
+    randomisation), so every payload is trained equally often from the first iteration; ``true``: grow it with
+    the curriculum of ``env.domain_rand.added_mass_curriculum_mode`` (docs/RESULTS.md, payload capacity)."""
+
+    RELATIONS: ClassVar[tuple[Relation, ...]] = (
+        relation("mass_below_fraction mass_above_fraction", lambda a, b: a + b <= 1.0,
+                 "mass_below_fraction + mass_above_fraction <= 1"),
+    )
