@@ -1,11 +1,14 @@
 # legged_design: one target per pipeline stage. Every target creates the virtual environment when missing.
 # Variables: NAME (run name, outputs in runs/$(NAME)/), PRESET (quick | paper | tiny), ARGS (extra Hydra overrides;
 # for benchmarks, extra flags), SIM (simulation backend: mujoco_batch | warp; sim.backend), EXTRAS (optional
-# dependencies installed with the project: dev,warp; drop warp to leave MuJoCo Warp out). compare-optimizers also
-# takes METHODS, SEEDS and BUDGET; headline takes HEADLINE_SEEDS.
+# dependencies installed with the project: dev,warp; drop warp to leave MuJoCo Warp out), TORCH (the torch
+# requirement installed first) and TORCH_INDEX (the index it comes from; empty: pip's configured index, which on
+# PyPI serves a CUDA build for Linux: https://download.pytorch.org/whl/cpu gives the CPU wheel, .../whl/cu128 a
+# CUDA 12.8 build). compare-optimizers also takes METHODS, SEEDS and BUDGET; headline takes HEADLINE_SEEDS.
 PYTHON ?= python3
 VENV ?= .venv
 TORCH ?= torch==2.13.0
+TORCH_INDEX ?=
 NAME ?= default
 PRESET ?= quick
 SIM ?= mujoco_batch
@@ -29,10 +32,10 @@ help:  ## list the targets
 $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --upgrade "pip>=24"
-	$(VENV)/bin/pip install "$(TORCH)"
+	$(VENV)/bin/pip install "$(TORCH)" $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX))
 	$(VENV)/bin/pip install -e ".[$(EXTRAS)]"
 
-install: $(PY)  ## create .venv: torch (CPU wheel) first, then the project with the EXTRAS (dev, warp)
+install: $(PY)  ## create .venv: $(TORCH) first (from TORCH_INDEX when set), then the project with the EXTRAS (dev, warp)
 
 test: $(PY)  ## run the tests that are not slow (tiny configs, real MuJoCo / rsl_rl / BoTorch), on TEST_WORKERS processes
 	$(PY) -m pytest -q -m "not slow" -n $(TEST_WORKERS)

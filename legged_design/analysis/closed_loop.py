@@ -63,7 +63,7 @@ class ClosedLoopObjective:
 
     def __init__(self, train_cfg: DictConfig, checkpoint: str | Path, objective: ObjectiveConfig, added_mass: float,
                  robots: int = 16, candidates: int = 8, duration_s: float = 5.0, settle_s: float = 1.0,
-                 command: tuple[float, float, float] = (0.5, 0.0, 0.0), torque_limit: float = 2.7,
+                 command: tuple[float, float, float] = (0.5, 0.0, 0.0), *, torque_limit: float,
                  fall_penalty: float = 0.0) -> None:
         self.objective = objective
         self.fall_penalty = float(fall_penalty)

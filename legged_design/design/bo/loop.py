@@ -86,11 +86,14 @@ def objective_alpha(objective: Objective, model: str) -> float:
 
 
 def coerce_bo_config(cfg: Any) -> BOConfig:
+    """A :class:`BOConfig` from itself, a config node with every field (``cfg.design.bo``), or a plain mapping of
+    some fields (a direct API call: the others are the schema's defaults)."""
     if isinstance(cfg, BOConfig):
         return cfg
     fields = BOConfig.__dataclass_fields__
-    src = cfg if isinstance(cfg, Mapping) else {k: getattr(cfg, k) for k in fields if hasattr(cfg, k)}
-    return BOConfig(**{k: src[k] for k in fields if k in src})
+    if isinstance(cfg, Mapping):
+        return BOConfig(**{k: cfg[k] for k in fields if k in cfg})
+    return BOConfig(**{k: getattr(cfg, k) for k in fields})
 
 
 def run_bo(

@@ -122,7 +122,7 @@ def nuts_fit(model: Any, cfg: Any, seed: int) -> Any:
     else:
         fit_fully_bayesian_model_nuts(model, disable_progbar=True, **settings)
     _NUTS_FITS += 1
-    every = int(getattr(cfg, "jax_clear_every", 0))
+    every = int(cfg.jax_clear_every)
     if every > 0 and _NUTS_FITS % every == 0:
         import jax
 
