@@ -168,7 +168,8 @@ def test_resume_refuses_changed_settings(objective, tmp_path):
 
 
 def test_budget_smaller_than_initial_design_is_rejected(objective, tmp_path):
-    with pytest.raises(ValueError, match=r"bo\.budget = 3 is smaller than design\.bo\.num_initial = 5"):
+    with pytest.raises(ValueError, match=r"design\.bo\.num_initial = 5, design\.bo\.budget = 3: must satisfy "
+                                        r"design\.bo\.budget >= design\.bo\.num_initial"):
         run_bo(objective, BOX, _cfg(budget=3), tmp_path)
 
 

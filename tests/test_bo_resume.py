@@ -6,15 +6,15 @@ import pytest
 
 from legged_design.config.design import BOConfig, DesignConfig
 from legged_design.design.bo import BOError, read_history
+from legged_design.design.optimize import optimize_rollout
 from legged_design.design.rollout_file import save_rollout, synthetic_rollout
 from legged_design.paths import RunPaths
-from legged_design.stages.optimize import optimize_rollout
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def _design(budget: int, **objective) -> DesignConfig:
-    cfg = DesignConfig(added_mass=3.0, bo=BOConfig(model="gp", num_initial=3, budget=budget, num_restarts=2,
+    cfg = DesignConfig(added_mass=2.0, bo=BOConfig(model="gp", num_initial=3, budget=budget, num_restarts=2,
                                                    raw_samples=32, progress=False, tensorboard=False))
     for k, v in objective.items():
         setattr(cfg.objective, k, v)
@@ -24,7 +24,7 @@ def _design(budget: int, **objective) -> DesignConfig:
 @pytest.fixture
 def started(tmp_path):
     """A roll-out and a BO run of 4 evaluations on it."""
-    path = save_rollout(RunPaths(tmp_path).rollout(3.0), synthetic_rollout(4, 1.0, 100.0, added_mass=3.0, seed=0))
+    path = save_rollout(RunPaths(tmp_path).rollout(2.0), synthetic_rollout(4, 1.0, 100.0, added_mass=2.0, seed=0))
     out = tmp_path / "design"
     optimize_rollout(path, _design(4), out, cost_maps=False)
     return path, out
@@ -38,7 +38,7 @@ def test_resume_with_the_same_inputs_continues(started):
 
 def test_resume_on_a_rerecorded_rollout_is_refused(started):
     path, out = started
-    save_rollout(path, synthetic_rollout(4, 1.0, 100.0, added_mass=3.0, seed=1))  # a new recording, same name
+    save_rollout(path, synthetic_rollout(4, 1.0, 100.0, added_mass=2.0, seed=1))  # a new recording, same name
     changed = r"another objective \(rollout file changed, SHA-256 [0-9a-f]{12}… -> [0-9a-f]{12}…\)"
     with pytest.raises(BOError, match=changed):
         optimize_rollout(path, _design(5), out, cost_maps=False)

@@ -9,36 +9,39 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from legged_design.analysis.codesign_compare import claimed, kept_measurement, prediction_picks, versus_replay
 from legged_design.analysis.stats import seed_summary
 from legged_design.errors import InputError
-from legged_design.stages.codesign import (
-    claimed,
-    compare_methods,
-    kept_measurement,
-    prediction_picks,
-    versus_replay,
-)
+from legged_design.stages.codesign import compare_methods
 from legged_design.stages.optimize import run_optimize
 from legged_design.stages.rollout import record_rollouts
-from legged_design.stages.train import run_training
+from legged_design.training import run_training
 
 
-def test_a_kept_measurement_is_reused_only_for_the_same_checkpoint_design_and_protocol(tmp_path):
+def test_a_kept_measurement_is_reused_only_for_the_same_checkpoint_bytes_design_and_protocol(tmp_path):
     calls: list[int] = []
 
-    def measure() -> dict[str, float]:
+    def measure() -> dict[str, int]:
         calls.append(1)
-        return {"cost": float(len(calls))}
+        return {"measurement": len(calls)}
 
-    (tmp_path / "model_9.pt").write_bytes(b"")
+    def measured(theta: np.ndarray, protocol: dict) -> int:
+        return kept_measurement(tmp_path, theta, protocol, measure)["measurement"]
+
+    (tmp_path / "model_9.pt").write_bytes(b"the first policy")
     theta = np.array([1.0, 2.0, 0.5, 0.1, 0.2, -0.3])
-    first = kept_measurement(tmp_path, theta, {"robots": 64}, measure)
-    assert kept_measurement(tmp_path, theta, {"robots": 64}, measure) == first and len(calls) == 1
-    assert kept_measurement(tmp_path, theta + 0.1, {"robots": 64}, measure) == {"cost": 2.0}  # another design
-    assert kept_measurement(tmp_path, theta + 0.1, {"robots": 16}, measure) == {"cost": 3.0}  # another protocol
-    (tmp_path / "model_19.pt").write_bytes(b"")  # the policy trained on: measured again
-    assert kept_measurement(tmp_path, theta + 0.1, {"robots": 16}, measure) == {"cost": 4.0}
-    assert kept_measurement(tmp_path, theta + 0.1, {"robots": 16}, measure) == {"cost": 4.0} and len(calls) == 4
+    assert measured(theta, {"robots": 64}) == 1
+    assert measured(theta, {"robots": 64}) == 1  # kept
+    assert measured(theta + 0.1, {"robots": 64}) == 2  # another design
+    assert measured(theta + 0.1, {"robots": 16}) == 3  # another protocol
+    assert measured(theta + 0.1, {"robots": 16}) == 3
+    # a retrained run that rewrites model_9.pt: the same name, other weights, measured again
+    (tmp_path / "model_9.pt").write_bytes(b"the policy trained again")
+    assert measured(theta + 0.1, {"robots": 16}) == 4
+    (tmp_path / "model_19.pt").write_bytes(b"the policy trained on")  # a newer checkpoint: measured again
+    assert measured(theta + 0.1, {"robots": 16}) == 5
+    assert measured(theta + 0.1, {"robots": 16}) == 5 and len(calls) == 5
+    assert json.loads((tmp_path / "codesign_eval.json").read_text())["result"] == {"measurement": 5}
 
 
 def test_a_policy_claimed_by_one_comparison_is_left_to_it_by_another(tmp_path):
@@ -51,8 +54,8 @@ def test_a_policy_claimed_by_one_comparison_is_left_to_it_by_another(tmp_path):
 
 
 def test_the_prediction_designs_span_the_conditioned_j_from_best_to_worst():
-    costs = [5.0, 1.0, 9.0, 3.0, 7.0, 2.0, 8.0, 4.0, 6.0]  # history order; 1.0 at index 1 is the best
-    assert prediction_picks(costs, 3) == [1, 0, 2]  # best (1.0), median (5.0), worst (9.0)
+    costs = [float(c) for c in (5, 1, 9, 3, 7, 2, 8, 4, 6)]  # history order; 1 at index 1 is the best
+    assert prediction_picks(costs, 3) == [1, 0, 2]  # best (1), median (5), worst (9)
     assert sorted(prediction_picks(costs, 20)) == list(range(9))  # more designs asked than evaluated: all, once
     picks = prediction_picks(costs, 5)
     assert [costs[i] for i in picks] == sorted(costs[i] for i in picks) and len(set(picks)) == 5
@@ -78,7 +81,7 @@ def test_a_method_is_paired_with_replay_seed_by_seed_and_the_goal_needs_the_cis_
 
 @pytest.mark.slow
 def test_compare_fine_tunes_each_design_on_held_out_seeds(make_cfg, capsys):
-    base = ("rollout.masses=[3.0]", "design.masses=[3.0]", "retrain.design_mass=3.0", "design.bo.model=gp",
+    base = ("rollout.masses=[2.0]", "design.masses=[2.0]", "retrain.design_mass=2.0", "design.bo.model=gp",
             "design.bo.budget=5", "design.bo.num_initial=4", "design.closed_loop.robots=2",
             "design.closed_loop.duration_s=0.3", "design.closed_loop.settle_s=0.1", "codesign.eval_seeds=[7,8]",
             "codesign.prediction_designs=0")
@@ -86,21 +89,21 @@ def test_compare_fine_tunes_each_design_on_held_out_seeds(make_cfg, capsys):
     run_training(cfg)
     record_rollouts(cfg)
     run_optimize(cfg)
-    with pytest.raises(InputError, match="needs .*mass_3_closed_loop_conditioned/theta.json; run make train-cond"):
+    with pytest.raises(InputError, match="needs .*mass_2_closed_loop_conditioned/theta.json; run make train-cond"):
         compare_methods(cfg)
     result = compare_methods(make_cfg(*base, "codesign.methods=[replay]"))
     doc = json.loads((Path(cfg.run_dir) / "codesign" / "compare.json").read_text())
     replay = doc["methods"]["replay"]
-    assert doc["design_mass"] == 3.0 and replay["evaluations"] == 5 and replay["wall_s"] > 0
+    assert doc["design_mass"] == 2.0 and replay["evaluations"] == 5 and replay["wall_s"] > 0
     assert len(replay["closed_loop_J"]["per_seed"]) == 2 and replay["closed_loop_J"]["mean"] > 0
     assert set(replay["per_seed"]) == {"replay_s7", "replay_s8"}  # the held-out seeds, not the training seed
     for name in replay["per_seed"]:
         saved = json.loads((Path(cfg.run_dir) / "codesign" / name / "config.yaml").parent.joinpath(
             "summary.json").read_text())
         assert saved["iterations"] >= 1
-    assert set(replay["max_velocity"]) == {"0.0", "3.0"}
+    assert set(replay["max_velocity"]) == {"0.0", "2.0"}
     assert result["figure"].endswith("compare.png") and Path(result["figure"]).is_file()
     capsys.readouterr()
     again = compare_methods(make_cfg(*base, "codesign.methods=[replay]"))  # a rerun measures nothing again
-    assert capsys.readouterr().out.count("kept measurement") == 2
+    assert capsys.readouterr().out.count("reusing codesign_eval.json") == 2
     assert again["methods"]["replay"]["closed_loop_J"] == replay["closed_loop_J"]

@@ -9,12 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from legged_design.design.codesign_loop import design_move
 from legged_design.design.params import DesignBounds
 from legged_design.design.rollout_file import load_rollout
-from legged_design.stages.codesign_loop import design_move, run_codesign_loop
+from legged_design.stages.codesign_loop import run_codesign_loop
 from legged_design.stages.optimize import run_optimize
 from legged_design.stages.rollout import record_rollouts
-from legged_design.stages.train import run_training
+from legged_design.training import run_training
 
 
 def test_design_move_is_the_largest_change_relative_to_the_box():
@@ -28,7 +29,7 @@ def test_design_move_is_the_largest_change_relative_to_the_box():
 
 @pytest.mark.slow
 def test_the_loop_stops_on_its_tolerance_and_resumes_finished_rounds(make_cfg):
-    base = ("rollout.masses=[3.0]", "design.masses=[3.0]", "retrain.design_mass=3.0", "design.bo.model=gp",
+    base = ("rollout.masses=[2.0]", "design.masses=[2.0]", "retrain.design_mass=2.0", "design.bo.model=gp",
             "design.bo.budget=5", "design.bo.num_initial=4")
     cfg = make_cfg(*base, "codesign.tolerance=1.0")
     run_training(cfg)
@@ -38,7 +39,7 @@ def test_the_loop_stops_on_its_tolerance_and_resumes_finished_rounds(make_cfg):
     assert loose["converged"] and len(loose["rounds"]) == 2
     root = Path(cfg.run_dir) / "codesign_loop"
     ro = load_rollout(root / "round_1" / "rollout.npz")
-    assert "motor + the spring" in ro.meta["tau"] and ro.added_mass == 3.0
+    assert "motor + the spring" in ro.meta["tau"] and ro.added_mass == 2.0
     r1 = root / "round_1" / "policy" / "summary.json"
     stamp = r1.stat().st_mtime_ns
     strict = run_codesign_loop(make_cfg(*base, "codesign.tolerance=0.0"))  # never settles: all rounds

@@ -154,13 +154,17 @@ def _cfg(**changes) -> DesignConfig:
 @pytest.mark.parametrize(
     "changes, match",
     [
-        ({"bounds__knee__K_min": 3.0}, r"^design\.bounds\.knee\.K_min = 3\.0 must be < design\.bounds\.knee\.K_max"),
-        ({"bounds__hip_roll__q0_min": 2.0}, r"bounds\.hip_roll\.q0_min = 2\.0 must be <"),
-        ({"bounds__hip_pitch__K_min": -1.0}, r"bounds\.hip_pitch\.K_min = -1\.0 is negative"),
-        ({"bo__budget": 5}, r"design\.bo\.budget = 5 is smaller than design\.bo\.num_initial = 12"),
-        ({"objective__energy_model": "heat"}, r"energy_model = 'heat' is unknown; valid: mechanical"),
-        ({"bo__model": "tpe"}, r"bo\.model = 'tpe' is unknown"),
-        ({"objective__robust_quantile": 1.5}, r"robust_quantile = 1\.5 must lie in"),
+        ({"bounds__knee__K_min": 3.0}, r"^design\.bounds\.knee\.K_min = 3\.0, design\.bounds\.knee\.K_max = 2\.0: "
+                                       r"must satisfy design\.bounds\.knee\.K_min < design\.bounds\.knee\.K_max"),
+        ({"bounds__hip_roll__q0_min": 2.0}, r"bounds\.hip_roll\.q0_min = 2\.0, .*: must satisfy .*q0_min < "),
+        ({"bounds__hip_pitch__K_min": -1.0}, r"bounds\.hip_pitch\.K_min = -1\.0 is out of range: must be a finite "
+                                            r"number >= 0"),
+        ({"bo__budget": 5}, r"design\.bo\.num_initial = 10, design\.bo\.budget = 5: must satisfy "
+                            r"design\.bo\.budget >= design\.bo\.num_initial"),
+        ({"objective__energy_model": "heat"}, r"energy_model = 'heat' is out of range: must be one of 'mechanical'"),
+        ({"bo__model": "tpe"}, r"bo\.model = 'tpe' is out of range: must be one of 'composite'"),
+        ({"objective__robust_quantile": 1.5}, r"robust_quantile = 1\.5 is out of range: must be a finite number in "
+                                             r"\(0, 1\]"),
     ],
 )
 def test_design_config_errors_name_the_field(changes, match):

@@ -215,15 +215,79 @@ class _Recorder:
         self.spring.append(spring)
 
 
-def test_symmetry_augmentation_trains_with_rsl_rl(make_cfg):
-    """rsl_rl's symmetry extension runs with the Bolt mirror function (data augmentation)."""
+def test_symmetry_augmentation_trains_with_rsl_rl(make_cfg, monkeypatch):
+    """With rsl_rl's symmetry extension on (data augmentation), every PPO mini-batch of the update is doubled by
+    the Bolt mirror: the stored samples first, unchanged, then their mirror images, in which the left leg's joints
+    sit in the right leg's slots with robot.yaml's signs (hip roll negated), the feet swap and the lateral command
+    and yaw rate change sign; mirroring the mirror gives the stored samples back exactly."""
+    import json
+    from pathlib import Path
+
+    import yaml
+
+    import legged_design.envs.symmetry as symmetry
+    from legged_design.resources import ROBOTS_DIR
     from legged_design.stages.train import run_training
 
-    cfg = make_cfg("train.max_iterations=1", "++train.algorithm.symmetry_cfg.use_data_augmentation=true",
+    spec = yaml.safe_load((ROBOTS_DIR / "bolt" / "robot.yaml").read_text())
+    assert spec["joints"] == ["FL_HAA", "FL_HFE", "FL_KFE", "FR_HAA", "FR_HFE", "FR_KFE"]
+    assert spec["mirror_index"] == [3, 4, 5, 0, 1, 2] and spec["mirror_sign"] == [-1, 1, 1, -1, 1, 1]
+    # slot of the mirrored robot <- (sign, slot of the original): the legs swap, hip roll changes sign
+    joint_map = {3: (-1.0, 0), 4: (1.0, 1), 5: (1.0, 2), 0: (-1.0, 3), 1: (1.0, 4), 2: (1.0, 5)}
+
+    calls = []
+
+    def recording(env, obs=None, actions=None):
+        out = mirror_augmentation(env, obs=obs, actions=actions)
+        calls.append((env, None if obs is None else obs.clone(), None if actions is None else actions.clone(), out))
+        return out
+
+    # rsl_rl resolves the configured name when it builds PPO: it gets the recording wrapper
+    monkeypatch.setattr(symmetry, "mirror_augmentation", recording)
+    cfg = make_cfg("train.max_iterations=1", "selection.enabled=false",
+                   "++train.algorithm.symmetry_cfg.use_data_augmentation=true",
                    "++train.algorithm.symmetry_cfg.data_augmentation_func="
                    "legged_design.envs.symmetry:mirror_augmentation")
     summary = run_training(cfg)
     assert summary["iterations"] == 1
+    alg = cfg.train.algorithm
+    mini_batch = int(cfg.env.num_envs) * int(cfg.train.num_steps_per_env) // int(alg.num_mini_batches)
+    augmented = [c for c in calls if c[1] is not None]
+    # every mini-batch of every epoch was augmented (the other calls mirror the actor's means for the mirror loss)
+    assert len(augmented) == int(alg.num_learning_epochs) * int(alg.num_mini_batches)
+    for env, obs, actions, (obs2, actions2) in augmented:
+        assert obs.batch_size[0] == actions.shape[0] == mini_batch
+        assert obs2.batch_size[0] == actions2.shape[0] == 2 * mini_batch
+        assert set(obs2.keys()) == {"policy", "critic"}
+        torch.testing.assert_close(actions2[:mini_batch], actions, rtol=0, atol=0)
+        mirrored = actions2[mini_batch:]
+        for slot, (sign, source) in joint_map.items():
+            torch.testing.assert_close(mirrored[:, slot], sign * actions[:, source], rtol=0, atol=0)
+        for key, group in (("policy", env.obs_policy), ("critic", env.obs_critic)):
+            x, m = obs[key], obs2[key][mini_batch:]
+            torch.testing.assert_close(obs2[key][:mini_batch], x, rtol=0, atol=0)
+            start, part = 0, {}
+            for name, dim in group.layout():
+                part[name] = slice(start, start + dim)
+                start += dim
+            for name in ("joint_pos", "joint_vel", "last_action"):
+                if name in part:
+                    xs, ms = x[:, part[name]], m[:, part[name]]
+                    for slot, (sign, source) in joint_map.items():
+                        torch.testing.assert_close(ms[:, slot], sign * xs[:, source], rtol=0, atol=0)
+            c = part["commands"]
+            torch.testing.assert_close(m[:, c], x[:, c] * torch.tensor([1.0, -1.0, -1.0]), rtol=0, atol=0)
+            if "foot_contact" in part:
+                torch.testing.assert_close(m[:, part["foot_contact"]], x[:, part["foot_contact"]].flip(-1),
+                                           rtol=0, atol=0)
+            assert not torch.equal(m, x)  # a real batch of a walking robot is not its own mirror image
+        back, back_actions = mirror_augmentation(env, obs=obs2[mini_batch:], actions=mirrored)
+        torch.testing.assert_close(back_actions[mini_batch:], actions, rtol=0, atol=0)
+        for key in ("policy", "critic"):
+            torch.testing.assert_close(back[key][mini_batch:], obs[key], rtol=0, atol=0)
+    # the extension's mirror loss is logged for the iteration (rsl_rl logs it only with symmetry on)
+    record = json.loads((Path(cfg.run_dir) / "train" / "progress.jsonl").read_text().splitlines()[-1])
+    assert np.isfinite(record["symmetry"]) and record["symmetry"] >= 0.0
 
 
 @pytest.mark.parametrize("command, widens", [(0.0, True), (1.0, False)])

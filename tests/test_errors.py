@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -58,7 +59,7 @@ def in_process_error(monkeypatch, capsys, *overrides: str) -> str:
     ("design.bo.budgett=5", ["unknown configuration key design.bo.budgett"]),
     ("design.bo.budget=abc", ["design.bo.budget", "wrong type"]),
     ("control=Q", ["control/Q", "valid: P"]),
-    ("design.bo.model=tpe", ["design.bo.model = 'tpe' is unknown; valid: composite"]),
+    ("design.bo.model=tpe", ["design.bo.model = 'tpe' is out of range: must be one of 'composite'"]),
 ])
 def test_configuration_errors_are_one_line_naming_the_key(tmp_path, monkeypatch, capsys, override, expected):
     line = in_process_error(monkeypatch, capsys, f"run_dir={tmp_path}", "design.added_mass=3", override)
@@ -160,3 +161,40 @@ def test_programming_errors_keep_their_traceback(monkeypatch):
     with pytest.raises(SystemExit) as exit_info:
         bad_input()
     assert exit_info.value.code == 2
+
+
+def _run_with_checkpoint(tmp_path, content: bytes) -> Path:
+    """A retraining run directory of the tiny configuration with ``content`` as its only checkpoint."""
+    from conftest import compose_config
+    from omegaconf import OmegaConf
+
+    cfg = compose_config([f"run_dir={tmp_path / 'run'}", "retrain.variants=[pea]", "retrain.seeds=[0]"])
+    run = Path(cfg.run_dir) / "retrain" / "pea_s0"
+    run.mkdir(parents=True)
+    OmegaConf.save(cfg, run / "config.yaml", resolve=True)
+    (run / "model_1.pt").write_bytes(content)
+    return Path(cfg.run_dir)
+
+
+@pytest.mark.parametrize("content,what", [
+    (b"", "is empty (0 bytes)"),
+    (b"PK\x03\x04 not a whole zip archive", "bytes) is truncated or corrupt"),
+])
+def test_a_damaged_checkpoint_is_reported_as_such_not_as_a_mismatch(tmp_path, monkeypatch, capsys, content, what):
+    from legged_design.stages.payload import main
+
+    root = _run_with_checkpoint(tmp_path, content)
+    line = stage_error_line(main, monkeypatch, capsys, "preset=tiny", f"run_dir={root}", "retrain.variants=[pea]",
+                            "retrain.seeds=[0]")
+    assert "model_1.pt" in line and what in line and "does not fit" not in line, line
+
+
+def test_a_file_that_is_no_rsl_rl_checkpoint_is_named(tmp_path):
+    import torch
+
+    from legged_design.rl import CheckpointError, read_checkpoint
+
+    path = tmp_path / "model_3.pt"
+    torch.save({"weights": torch.zeros(2)}, path)
+    with pytest.raises(CheckpointError, match=r"model_3\.pt \(\d+ bytes\) is not an rsl_rl checkpoint"):
+        read_checkpoint(path)

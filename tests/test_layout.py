@@ -109,3 +109,23 @@ def test_the_layout_modules_exist():
     graph = import_graph()
     for name in ("paths", "errors", "resources", "design.bo.history", "design.bo.surrogates", "design.bo.loop"):
         assert f"legged_design.{name}" in graph
+
+
+#: Stage modules that others may import: the shared entry glue, and the pipeline, which runs the stages in order.
+SHARED_STAGE_MODULES = {"legged_design.stages.common"}
+ORCHESTRATOR = "legged_design.stages.pipeline"
+
+
+def stage_to_stage_imports(graph: dict[str, set[str]]) -> dict[str, list[str]]:
+    """Stage modules (other than the pipeline) that import another stage module than the shared glue."""
+    stages = {m for m in graph if m.startswith("legged_design.stages.")}
+    return {m: sorted(d for d in graph[m] if d in stages and d not in SHARED_STAGE_MODULES)
+            for m in sorted(stages - {ORCHESTRATOR}) if any(d in stages - SHARED_STAGE_MODULES for d in graph[m])}
+
+
+def test_no_stage_calls_another_stage():
+    assert stage_to_stage_imports(import_graph()) == {}
+    planted = {"legged_design.stages.a": {"legged_design.stages.b", "legged_design.stages.common"},
+               "legged_design.stages.b": {"legged_design.stages.common"}, "legged_design.stages.common": set(),
+               ORCHESTRATOR: {"legged_design.stages.a"}}
+    assert stage_to_stage_imports(planted) == {"legged_design.stages.a": ["legged_design.stages.b"]}

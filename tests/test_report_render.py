@@ -74,3 +74,109 @@ def test_tiny_pipeline_report_renders_in_headless_chromium(make_cfg):
     assert png == html.with_name("screenshot.png").resolve() and png.stat().st_size > 0
     assert image_size(png) == WINDOW
     assert frac >= browser.MIN_CONTENT
+
+
+# ---------------------------------------------------------------------------------------------- section registry
+def _registry(monkeypatch):
+    """The section registry with the built-in sections, restored after the test."""
+    from legged_design.analysis.report import registry
+
+    monkeypatch.setattr(registry, "SECTIONS", list(registry.SECTIONS))
+    return registry
+
+
+def _render(run: Path, sections=None) -> str:
+    from legged_design.analysis.report import ReportDoc, render_sections
+    from legged_design.paths import RunPaths
+
+    doc = ReportDoc(run, run / "report")
+    render_sections(doc, RunPaths(run), sections)
+    return doc.markdown()
+
+
+def test_a_registered_section_appears_when_its_file_exists_and_is_skipped_or_noted_when_missing(tmp_path,
+                                                                                                monkeypatch):
+    registry = _registry(monkeypatch)
+    seen = []
+
+    @registry.report_section("eval", "jump.json", order=55, heading=(2, "Jump height"))
+    def jump(ctx) -> None:
+        seen.append(ctx.files)
+        ctx.doc.p(f"jumps {ctx.data['height_m']} m")
+
+    @registry.report_section("eval", "hop.json", order=56, heading=(2, "Hop"), missing=("hopping", "make hop"))
+    def hop(ctx) -> None:
+        ctx.doc.p("hops")
+
+    run = tmp_path / "run"
+    text = _render(run)
+    assert "Jump height" not in text and not seen  # no file, no note: skipped
+    assert "## Hop\n\nNot run yet: hopping (`make hop`)." in text  # no file, a note: heading and note
+    (run / "eval").mkdir(parents=True)
+    (run / "eval" / "jump.json").write_text('{"height_m": 0.25}')
+    (run / "eval" / "hop.json").write_text("{}")  # empty: nothing to show
+    text = _render(run)
+    assert "## Jump height\n\njumps 0.25 m" in text and seen == [[run / "eval" / "jump.json"]]
+    assert "Not run yet: hopping" in text
+    # sections come in their order: the jump (55) after the COT (50) and before the closed-loop check (60)
+    assert text.index("Cost of transport") < text.index("Jump height") < text.index("Closed-loop design check")
+
+
+def test_a_new_section_reaches_the_report_without_editing_build_report(make_cfg, monkeypatch):
+    from legged_design.stages.report import build_report
+
+    registry = _registry(monkeypatch)
+
+    @registry.report_section("root", "jumps/*.json", order=99, heading=(2, "Jumps"))
+    def jumps(ctx) -> None:
+        ctx.doc.table(["file"], [[p.name] for p in ctx.files])
+
+    cfg = make_cfg()
+    run = Path(cfg.run_dir)
+    assert "Jumps" not in (build_report(cfg).parent / "report.md").read_text()
+    (run / "jumps").mkdir(parents=True)
+    for name in ("b.json", "a.json"):
+        (run / "jumps" / name).write_text("{}")
+    index = build_report(cfg)
+    text = (index.parent / "report.md").read_text()
+    assert "## Jumps\n\n| file |\n|---|\n| a.json |\n| b.json |" in text
+    assert "<h2>Jumps</h2>" in index.read_text()
+    # registering again under the same name replaces the section, it does not add a second one
+    registry.report_section("root", "jumps/*.json", order=99, heading=(2, "Jumps"))(jumps)
+    assert sum(s.name.endswith(".jumps") for s in registry.SECTIONS) == 1
+
+
+def test_a_section_must_name_a_run_directory(monkeypatch):
+    registry = _registry(monkeypatch)
+    with pytest.raises(ValueError, match="RunPaths has no directory 'evals'"):
+        registry.report_section("evals", "x.json", order=1)
+
+
+def test_the_velocity_and_codesign_sections_show_their_files(tmp_path):
+    import json
+
+    run = tmp_path / "run"
+    (run / "eval").mkdir(parents=True)
+    nan = float("nan")
+    (run / "eval" / "velocity.json").write_text(json.dumps({
+        "table": [{"added_mass": 0.0, "baseline": {"max_velocity_mean": 1.0, "ci95": 0.1, "seeds": 2},
+                   "pea": {"max_velocity_mean": 1.25, "ci95": nan, "seeds": 2, "censored_seeds": 2},
+                   "gain_percent": 25.0, "gain_percent_paired": {"mean": 24.0, "ci95": 3.0}}],
+        "protocol": {"v_max": 0.4}, "paper": {"baseline_m_s": 2.5, "pea_m_s": 3.5, "gain_percent": 40.0}}))
+    text = _render(run)
+    assert "| 0 | 1 | 0.1 | 2 | 1.25 | – | 2 | 25 | 24 | 3 |" in text
+    assert "Warning: 2 policy sweeps still walked at the top command 0.4 m/s" in text
+    assert "Paper: 2.5 → 3.5 m/s (+40.0 %)" in text
+    assert "Method comparison" not in text  # the co-design comparison is optional: no note when absent
+    (run / "codesign").mkdir()
+    (run / "codesign" / "compare.json").write_text(json.dumps({
+        "design_mass": 1.5, "eval_seeds": [100, 101],
+        "methods": {"replay": {"closed_loop_J": {"mean": 2.0, "ci95": 0.5, "seeds": 2},
+                               "payload_capacity_kg": {"mean": 1.0, "ci95": 0.25}, "evaluations": 20, "wall_s": 9.0},
+                    "closed_loop": {"closed_loop_J": {"mean": 1.5, "ci95": 0.5, "seeds": 2},
+                                    "payload_capacity_kg": {"mean": 1.25, "ci95": 0.25}, "evaluations": 20,
+                                    "wall_s": 90.0, "versus_replay": {"J_ratio_paired": {"ratio": 0.75}}}}}))
+    text = _render(run)
+    assert "## 7. Method comparison (co-design)" in text and "+1.5 kg on the held-out seeds [100, 101]" in text
+    assert "| replay | 2 | 0.5 | 2 | 1 | 0.25 | – | 20 | 9 |" in text
+    assert "| closed_loop | 1.5 | 0.5 | 2 | 1.25 | 0.25 | 0.75 | 20 | 90 |" in text

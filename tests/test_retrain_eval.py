@@ -1,4 +1,4 @@
-"""Retraining with a design file, the maximum-velocity protocol, COT and their input errors."""
+"""Retraining with a design file, the maximum-velocity stage, the energy meter, closed-loop BO and input errors."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from omegaconf import OmegaConf
 from legged_design.analysis.energy import EnergyMeter, cost_of_transport
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.envs.springs import SpringFileError
+from legged_design.jsonio import to_builtin
 from legged_design.robots.description import load_robot
 from legged_design.stages.optimize import run_optimize
 from legged_design.stages.retrain import run_retraining, variant_config
@@ -80,7 +81,7 @@ def test_retrain_variants_change_only_the_spring_the_seed_and_the_recipe(make_cf
     else differs from the configuration they derive from, which stays untouched."""
     path = write_theta(tmp_path)
     cfg = make_cfg(f"control={law}", f"retrain.theta_file={path}", "retrain.design_mass=1.5",
-                   "retrain.max_iterations=7", "retrain.max_lin_vel_x=2.5",
+                   "retrain.max_iterations=7", "retrain.max_lin_vel_x=2.5", "retrain.fine_tune=false",
                    "env.domain_rand.added_mass_range=[0,0]", "env.domain_rand.added_mass_curriculum=false")
     before = _leaves(cfg)
     assert before["env.domain_rand.added_mass_range"] == [0.0, 0.0] and before["control.type"] == law
@@ -110,7 +111,7 @@ def test_retrain_without_the_mass_curriculum_draws_every_payload_uniformly(make_
     """``retrain.mass_curriculum=false`` (the default): no levels; each episode's mass is uniform over
     [0, design mass] from the first reset (the curriculum would start the robots low and hold most of them there)."""
     path = write_theta(tmp_path)
-    cfg = make_cfg(f"retrain.theta_file={path}", "retrain.design_mass=3.0",
+    cfg = make_cfg(f"retrain.theta_file={path}", "retrain.design_mass=3.0", "retrain.fine_tune=false",
                    "env.domain_rand.added_mass_range=[0,0]", "env.num_envs=400")
     assert cfg.retrain.mass_curriculum is False  # the default
     c = variant_config(cfg, "pea", 0)
@@ -123,43 +124,51 @@ def test_retrain_without_the_mass_curriculum_draws_every_payload_uniformly(make_
     shares = np.histogram(m, bins=3, range=(0.0, 3.0))[0] / len(m)
     np.testing.assert_allclose(shares, 1 / 3, atol=0.1)
     with_levels = LeggedEnv(variant_config(make_cfg(f"retrain.theta_file={path}", "retrain.design_mass=3.0",
-                                                    "retrain.mass_curriculum=true",
+                                                    "retrain.mass_curriculum=true", "retrain.fine_tune=false",
                                                     "env.domain_rand.added_mass_range=[0,0]",
                                                     "env.num_envs=4"), "pea", 0))
     assert with_levels.mass_levels is not None
 
 
-def test_retrain_and_velocity_protocol(make_cfg, tmp_path):
+def test_retrain_and_velocity_protocol(make_cfg, tmp_path, capsys):
+    """The stage end to end on a tiny configuration: every policy swept on the whole command grid, its maxima carried
+    into the table unchanged (the definitions are pinned on hand-built curves in test_velocity.py), the sweep kept
+    beside the policy and reused on a rerun."""
     path = write_theta(tmp_path)
-    cfg = make_cfg(f"retrain.theta_file={path}", "retrain.design_mass=1.0", "velocity.masses=[0.0,1.0]")
+    cfg = make_cfg(f"retrain.theta_file={path}", "retrain.design_mass=1.0", "velocity.masses=[0.0,1.0]",
+                   "retrain.seeds=[0]", "retrain.fine_tune=false")
     run_retraining(cfg)
     result = evaluate_velocity(cfg)
-    vc = cfg.velocity
     saved = json.loads((tmp_path / "run" / "eval" / "velocity.json").read_text())
     assert {r["added_mass"] for r in result["table"]} == {0.0, 1.0}
     for name, run in result["runs"].items():
         for key, m in run["masses"].items():
             curve = m["curve"]
             assert [c["vx_cmd"] for c in curve] == pytest.approx([0.0, 0.2, 0.4])  # v_min..v_max by v_step
-            ok = [c for c in curve if c["fall_rate"] <= vc.max_fall_rate and np.isfinite(c["vx_mean"])]
-            assert m["max_velocity"] == max((c["vx_mean"] for c in ok), default=0.0)
-            assert m["censored_by_v_max"] == (bool(ok) and ok[-1] is curve[-1])
+            # the maximum is one of the curve's measured means, or 0 m/s when no command qualified
+            assert m["max_velocity"] == 0.0 or m["max_velocity"] in [c["vx_mean"] for c in curve]
             assert saved["runs"][name]["masses"][key]["max_velocity"] == pytest.approx(m["max_velocity"])
     for row in result["table"]:
         key = str(row["added_mass"])
         per = {v: [result["runs"][f"{v}_s0"]["masses"][key]["max_velocity"]] for v in ("pea", "baseline")}
         assert row["pea"]["per_seed"] == per["pea"] and row["baseline"]["per_seed"] == per["baseline"]
-        (p,), (b,) = per["pea"], per["baseline"]
-        if b > 0:
-            assert row["gain_percent"] == pytest.approx(100.0 * (p - b) / b)
-        else:
-            assert np.isnan(row["gain_percent"])
+        assert {"gain_percent", "gain_percent_paired", "log_ratio_paired"} <= set(row)
     # the second sweep without the motor envelope, at 0 kg only (the default envelope_off_masses)
     assert "envelope_off" in result["table"][0]["pea"] and "envelope_off" not in result["table"][1]["pea"]
     for run in result["runs"].values():
         off = run["envelope_off"]["0.0"]
         assert all(c["motor_envelope_binding_fraction"] is None for c in off["curve"])  # really off
         assert all(0.0 <= c["motor_envelope_binding_fraction"] <= 1.0 for c in run["masses"]["0.0"]["curve"])
+    assert (tmp_path / "run" / "eval" / "velocity.png").stat().st_size > 1000
+    # a rerun reuses every policy's sweep (same checkpoint, same protocol) and prints the same summary
+    printed = [line for line in capsys.readouterr().out.splitlines() if line.startswith("[velocity] +")]
+    cache = tmp_path / "run" / "retrain" / "pea_s0" / "velocity_sweep.json"
+    stamp = cache.stat().st_mtime_ns
+    again = evaluate_velocity(cfg)["runs"]
+    assert json.dumps(again, default=to_builtin) == json.dumps(result["runs"], default=to_builtin)  # NaN as NaN
+    out = capsys.readouterr().out
+    assert cache.stat().st_mtime_ns == stamp and out.count("reusing velocity_sweep.json") == 2
+    assert [line for line in out.splitlines() if line.startswith("[velocity] +")] == printed and printed
 
 
 def test_energy_meter_integrates_motor_work_exactly(make_cfg):
@@ -218,11 +227,11 @@ def test_a_closed_loop_design_whose_robots_all_fall_while_settling_costs_the_bou
     train_dir = RunPaths.of(cfg).stage_dir("train")
     obj = ClosedLoopObjective(load_train_config(train_dir), last_checkpoint(train_dir), ObjectiveConfig(),
                               added_mass=60.0, robots=2, candidates=2, duration_s=0.1, settle_s=1.0,
-                              fall_penalty=20.0)
+                              fall_penalty=20.0, torque_limit=2.5)
     parts = obj.parts(np.zeros((2, 6)))
     np.testing.assert_array_equal(parts["fall_rate"], [1.0, 1.0])
     assert np.isnan(parts["cost_walking"]).all() and np.isnan(parts["vx_error"]).all()
-    bound = cost_upper_bound(ObjectiveConfig(), 2.7, obj.env.robot.actuator.velocity_limit)
+    bound = cost_upper_bound(ObjectiveConfig(), 2.5, obj.env.robot.actuator.velocity_limit)
     np.testing.assert_allclose(parts["cost"], bound + 20.0)
 
 
@@ -252,35 +261,3 @@ def test_closed_loop_bo_on_the_design_conditioned_policy_resumes_without_lost_or
     assert [json.loads(line)["index"] for line in resumed] == list(range(5))
     doc = json.loads(theta_file.read_text())
     assert doc["evaluations"] == 5 and doc["objective"]["policy_kind"] == "conditioned"
-
-
-def test_the_cot_turning_point_counts_a_mass_only_pea_walks_as_pea_below():
-    from legged_design.stages.cot import turning_point
-
-    nan = float("nan")
-    masses = [0.0, 1.0, 2.0, 3.0]
-    # PEA above at 0 kg, below at 1 kg, the baseline falls (no COT) from 2 kg: PEA is below from 1 kg on
-    assert turning_point(masses, [0.3, 0.1, 0.2, 0.4], [0.2, 0.2, nan, nan]) == 1.0
-    # PEA falls at 3 kg where the baseline walks: no mass from which PEA stays below
-    assert turning_point(masses, [0.3, 0.1, 0.2, nan], [0.2, 0.2, 0.3, 0.5]) is None
-    # neither walks at 3 kg: that mass decides nothing
-    assert turning_point(masses, [0.3, 0.1, 0.2, nan], [0.2, 0.2, 0.3, nan]) == 1.0
-    # PEA above the baseline at the heaviest mass both walk
-    assert turning_point(masses, [0.1, 0.1, 0.4, nan], [0.2, 0.2, 0.3, nan]) is None
-
-
-def test_a_cot_cell_averages_only_the_seeds_that_walk_there_and_needs_half_of_them():
-    from legged_design.stages.cot import seed_cell
-
-    def cell(fall_rate: float, mean: float) -> dict:
-        return {"fall_rate": fall_rate, "cot": {"mean": mean, "ci95": 0.01, "robots": 50}}
-
-    # the seed that falls in 40 % of its runs is left out: mean over the two that walk
-    c = seed_cell([cell(0.0, 0.2), cell(0.04, 0.4), cell(0.4, 9.0)], "cot", 0.05)
-    assert c["mean"] == pytest.approx(0.3) and c["seeds_walking"] == 2 and c["seeds"] == 3
-    # one of three walks: no COT for the variant there
-    c = seed_cell([cell(0.0, 0.2), cell(0.5, 0.4), cell(0.4, 9.0)], "cot", 0.05)
-    assert np.isnan(c["mean"]) and c["seeds_walking"] == 1
-    # one walking seed of two: its value, with its robots' interval
-    c = seed_cell([cell(0.0, 0.2), cell(1.0, float("nan"))], "cot", 0.05)
-    assert c["mean"] == pytest.approx(0.2) and c["ci95"] == 0.01

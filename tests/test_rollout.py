@@ -1,4 +1,6 @@
-"""The roll-out stage: one file per added mass, and optionally one policy per mass fine-tuned as a curriculum."""
+"""The roll-out stage: one file per added mass, and optionally one policy per mass fine-tuned as a curriculum.
+
+The fine-tune's rounds are pinned in ``tests/test_fine_tune_rounds.py``."""
 
 from __future__ import annotations
 
@@ -15,11 +17,12 @@ from legged_design.envs.springs import read_theta_file
 from legged_design.errors import ConfigError, InputError
 from legged_design.paths import RunPaths
 from legged_design.stages.rollout import record_rollouts
-from legged_design.stages.train import run_training
+from legged_design.training import run_training
 
 
 def test_one_policy_per_mass_fine_tuned_lightest_first_and_skipped_when_done(make_cfg):
-    cfg = make_cfg("rollout.masses=[0.0,1.0,2.0]", "rollout.fine_tune_iterations=2")
+    cfg = make_cfg("rollout.masses=[0.0,1.0,2.0]", "rollout.fine_tune_iterations=2",
+                   "rollout.fine_tune_rounds=1", "rollout.spring_continuation=false")
     run_training(cfg)
     root = Path(cfg.run_dir)
     summary = record_rollouts(cfg)
@@ -65,7 +68,7 @@ def test_spring_continuation_records_the_heavier_mass_with_the_lighter_mass_desi
 
 
 def test_spring_continuation_refuses_a_mass_policy_fine_tuned_without_the_spring(make_cfg):
-    cfg = make_cfg("rollout.masses=[1.0,2.0]", "rollout.fine_tune_iterations=1")
+    cfg = make_cfg("rollout.masses=[1.0,2.0]", "rollout.fine_tune_iterations=1", "rollout.spring_continuation=false")
     run_training(cfg)
     record_rollouts(cfg)  # +2 kg fine-tuned without a spring
     cfg.rollout.spring_continuation = True
@@ -77,40 +80,6 @@ def test_spring_continuation_needs_per_mass_fine_tuning(make_cfg):
     cfg = make_cfg("rollout.spring_continuation=true", "rollout.fine_tune_iterations=0")
     with pytest.raises(ConfigError, match="rollout.fine_tune_iterations > 0"):
         record_rollouts(cfg)
-
-
-_SMALL_SELECTION = ("selection.enabled=true", "selection.num_envs=2", "selection.duration_s=0.3",
-                    "selection.settle_s=0.1", "selection.max_candidates=2")
-
-
-def test_a_fine_tune_that_meets_the_bound_stops_after_one_round(make_cfg):
-    cfg = make_cfg("rollout.masses=[1.0]", "rollout.fine_tune_iterations=2", "rollout.fine_tune_rounds=3",
-                   *_SMALL_SELECTION, "selection.max_fall_rate=1.0")  # every checkpoint meets it
-    run_training(cfg)
-    record_rollouts(cfg)
-    d = RunPaths(Path(cfg.run_dir)).mass_policy(1.0)
-    assert json.loads((d / "summary.json").read_text())["iterations"] == 2
-    assert json.loads((d / "selected_checkpoint.json").read_text())["meets_rule"]
-
-
-def test_a_fine_tune_that_meets_no_bound_trains_on_and_judges_every_round(make_cfg, monkeypatch):
-    import legged_design.stages.rollout as rollout
-
-    cfg = make_cfg("rollout.masses=[1.0]", "rollout.fine_tune_iterations=2", "rollout.fine_tune_rounds=3",
-                   *_SMALL_SELECTION, "selection.max_fall_rate=0.0")
-    run_training(cfg)
-    monkeypatch.setattr(rollout, "_selection_meets", lambda d: False)  # the real selection runs; its verdict is set
-    record_rollouts(cfg)
-    d = RunPaths(Path(cfg.run_dir)).mass_policy(1.0)
-    assert json.loads((d / "summary.json").read_text())["iterations"] == 6  # three rounds of two
-    selection = json.loads((d / "selected_checkpoint.json").read_text())
-    judged = [c["iteration"] for c in selection["candidates"] if c["iteration"] >= 0]
-    assert judged == [1, 2, 3, 4, 5]  # the last 2 x 3 trained checkpoints (iteration 0 is never a candidate)
-    assert OmegaConf.load(d / "config.yaml").train.init_checkpoint  # one run, resumed, not three
-    # a second call finds the rounds done and trains nothing more
-    stamps = {p: p.stat().st_mtime_ns for p in d.glob("*.pt")}
-    record_rollouts(cfg)
-    assert {p: p.stat().st_mtime_ns for p in d.glob("*.pt")} == stamps
 
 
 def test_fine_tune_rounds_below_one_are_refused(make_cfg):

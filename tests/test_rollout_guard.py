@@ -6,9 +6,10 @@ import json
 
 import pytest
 
+from legged_design.design.rollout_recording import FallingPolicyError
 from legged_design.paths import RunPaths
-from legged_design.stages.rollout import FallingPolicyError, record_rollouts
-from legged_design.stages.train import run_training
+from legged_design.stages.rollout import record_rollouts
+from legged_design.training import run_training
 
 
 def test_a_falling_policy_is_refused_with_its_fall_rate_and_recorded_only_when_forced(make_cfg):

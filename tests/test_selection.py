@@ -17,8 +17,8 @@ from legged_design.analysis.selection import (
     selection_mass,
 )
 from legged_design.errors import ConfigError
+from legged_design.recipes import fixed_mass_fine_tune_config
 from legged_design.rl import resolve_checkpoint
-from legged_design.stages.rollout import fixed_mass_fine_tune_config
 from legged_design.stages.train import run_training
 
 
@@ -51,14 +51,14 @@ def test_a_fine_tunes_initial_weights_win_only_where_no_trained_checkpoint_meets
 
 def test_a_fine_tune_offers_its_initial_weights_judged_last_when_they_fit_its_network(make_cfg):
     judge = ("selection.enabled=true", "selection.num_envs=2", "selection.duration_s=0.2", "selection.settle_s=0.1")
-    base = make_cfg(*judge, "selection.max_fall_rate=1.0", "train.max_iterations=2")
+    base = make_cfg(*judge, "task.max_fall_rate=1.0", "train.max_iterations=2")
     run_training(base)
     init = Path(base.run_dir) / "train" / "model_1.pt"
     other = make_cfg(*judge, "train.actor.hidden_dims=[8]")
     with_init = fixed_mass_fine_tune_config(other, 0.0, init, 2)
     assert initial_candidate(with_init) is None  # another network: the initial weights cannot be loaded as they are
     # no candidate meets a negative bound: all are judged, the initial weights last
-    c = fixed_mass_fine_tune_config(make_cfg(*judge, "selection.max_fall_rate=-1.0"), 0.0, init, 2)
+    c = fixed_mass_fine_tune_config(make_cfg(*judge, "task.max_fall_rate=-1.0"), 0.0, init, 2)
     assert initial_candidate(c) == init.resolve()
     run_training(c, stage="ft")
     log_dir = Path(c.run_dir) / "ft"
@@ -84,7 +84,7 @@ def test_a_fixed_mass_fine_tune_is_judged_at_its_mass_and_spaces_its_checkpoints
 def test_a_finished_run_is_judged_latest_first_and_later_stages_load_the_chosen_checkpoint(make_cfg):
     # max_fall_rate 1: the newest candidate meets the rule at once; nothing older is evaluated
     cfg = make_cfg("selection.enabled=true", "selection.num_envs=2", "selection.duration_s=0.2",
-                   "selection.settle_s=0.1", "selection.max_fall_rate=1.0", "train.max_iterations=3")
+                   "selection.settle_s=0.1", "task.max_fall_rate=1.0", "train.max_iterations=3")
     summary = run_training(cfg)
     log_dir = Path(cfg.run_dir) / "train"
     kept = json.loads((log_dir / SELECTION_FILE).read_text())
@@ -98,7 +98,7 @@ def test_a_finished_run_is_judged_latest_first_and_later_stages_load_the_chosen_
 
 def test_the_selection_file_steers_resolve_checkpoint_until_the_run_is_trained_further(make_cfg):
     cfg = make_cfg("selection.enabled=true", "selection.num_envs=2", "selection.duration_s=0.2",
-                   "selection.settle_s=0.1", "selection.max_fall_rate=-1.0", "train.max_iterations=3")
+                   "selection.settle_s=0.1", "task.max_fall_rate=-1.0", "train.max_iterations=3")
     run_training(cfg)
     log_dir = Path(cfg.run_dir) / "train"
     kept = json.loads((log_dir / SELECTION_FILE).read_text())
@@ -124,7 +124,7 @@ def test_the_report_names_the_checkpoint_each_policy_uses(make_cfg):
     from legged_design.stages.report import build_report
 
     cfg = make_cfg("selection.enabled=true", "selection.num_envs=2", "selection.duration_s=0.2",
-                   "selection.settle_s=0.1", "selection.max_fall_rate=1.0")
+                   "selection.settle_s=0.1", "task.max_fall_rate=1.0")
     run_training(cfg)
     text = (build_report(cfg).parent / "report.md").read_text()
     row = next(line for line in text.splitlines() if line.startswith("| train |"))

@@ -12,7 +12,7 @@ from omegaconf import OmegaConf
 from legged_design.errors import InputError
 from legged_design.rl import CheckpointError, checkpoints
 from legged_design.stages.play import evaluate_walking
-from legged_design.stages.train import check_resume_config, run_training
+from legged_design.training import check_resume_config, run_training
 
 
 def _digests(directory: str | Path) -> dict[str, str]:
@@ -39,7 +39,7 @@ def test_two_iterations_write_a_checkpoint_and_resume(make_cfg):
 
 
 def test_a_finished_run_is_returned_without_building_an_environment(make_cfg, monkeypatch):
-    import legged_design.stages.train as train_stage
+    import legged_design.training as training
 
     cfg = make_cfg("train.max_iterations=2")
     trained = run_training(cfg)
@@ -47,7 +47,7 @@ def test_a_finished_run_is_returned_without_building_an_environment(make_cfg, mo
     def no_env(*args, **kwargs):
         raise AssertionError("an environment was built for a finished run")
 
-    monkeypatch.setattr(train_stage, "LeggedEnv", no_env)
+    monkeypatch.setattr(training, "LeggedEnv", no_env)
     assert run_training(cfg) == trained
     cfg.train.max_iterations = 3  # something left to train: the environment is needed again
     with pytest.raises(AssertionError, match="environment was built"):
@@ -127,8 +127,9 @@ def test_resume_refusal_lists_three_differences_then_counts_the_rest(make_cfg, t
         check_resume_config(changed, tmp_path)
     message = str(caught.value)
     assert "\n" not in message
-    assert "(env.num_envs: 16 -> 4; control.torque_limit: 2.7 -> 2.0; train.algorithm.gamma: 0.99 -> 0.9 and 2 more)" \
-        in message
+    limit = json.dumps(make_cfg().control.torque_limit)  # the configured motor limit, as config.yaml stores it
+    assert (f"(env.num_envs: 16 -> 4; control.torque_limit: {limit} -> 2.0; train.algorithm.gamma: 0.99 -> 0.9 and "
+            "2 more)") in message
 
 
 def test_a_readable_checkpoint_that_does_not_fit_is_an_error_not_corruption(make_cfg):
@@ -161,8 +162,8 @@ def test_a_design_conditioned_fine_tune_starts_as_the_trained_policy_with_its_in
     from tensordict import TensorDict
 
     from legged_design.envs.legged_env import LeggedEnv
+    from legged_design.recipes import conditioned_config
     from legged_design.rl import load_initial_weights, load_policy, runner_config
-    from legged_design.stages.train_conditioned import conditioned_config
 
     cfg = make_cfg("codesign.conditioned_fine_tune=true", "retrain.design_mass=4.0")
     run_training(cfg)
@@ -204,9 +205,9 @@ def test_a_term_whose_scale_changed_keeps_its_normalised_input_and_a_new_term_st
     state = {"mlp.0.weight": torch.randn(4, 2, generator=gen), "obs_normalizer._mean": torch.tensor([[0.3, -0.2]]),
              "obs_normalizer._var": var, "obs_normalizer._std": var.sqrt()}
     fresh = torch.randn(64, 3, generator=gen)
-    out = _widen_inputs(state, [("a", 2, 1.0)], [("a", 2, 3.0), ("b", 1, 1.0)], fresh, "actor")
+    out = _widen_inputs(state, [("a", 2, 1.0)], [("a", 2, 4.0), ("b", 1, 1.0)], fresh, "actor")
     x_old = torch.randn(8, 2, generator=gen)
-    x_new = torch.cat([3.0 * x_old, torch.randn(8, 1, generator=gen)], dim=1)  # the same state, scaled by 3
+    x_new = torch.cat([4.0 * x_old, torch.randn(8, 1, generator=gen)], dim=1)  # the same state, scaled by 4
 
     def pre(st: dict, x: torch.Tensor) -> torch.Tensor:
         return ((x - st["obs_normalizer._mean"]) / st["obs_normalizer._std"]) @ st["mlp.0.weight"].T

@@ -17,10 +17,11 @@ from typing import Any
 
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf import DictConfig, open_dict
 
 from legged_design.analysis.evaluation import eval_config, run_policy
 from legged_design.config.design import ObjectiveConfig
+from legged_design.config.saved import load_saved_config
 from legged_design.control import spring_motor_law
 from legged_design.design.objective import cost_upper_bound, reference_cost
 from legged_design.design.rollout_file import Rollout
@@ -140,9 +141,9 @@ class ClosedLoopObjective:
 
 
 def load_train_config(train_dir: str | Path) -> DictConfig:
-    cfg = OmegaConf.load(Path(train_dir) / "config.yaml")
-    assert isinstance(cfg, DictConfig)
-    return cfg
+    """The configuration the policy in ``train_dir`` was trained with (its ``config.yaml``, read against the
+    schema: :func:`~legged_design.config.saved.load_saved_config`)."""
+    return load_saved_config(Path(train_dir) / "config.yaml")
 
 
 def closed_loop_check(train_cfg: DictConfig, checkpoint: str | Path, designs: dict[str, np.ndarray],

@@ -29,6 +29,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from legged_design.analysis.payload import COMMANDS
+from legged_design.config.saved import load_saved_config
 from legged_design.errors import ConfigError
 from legged_design.jsonio import write_json
 from legged_design.rl import SELECTION_FILE, checkpoint_iteration, checkpoints, last_checkpoint, load_policy
@@ -61,7 +62,7 @@ def protocol(train_cfg: DictConfig) -> dict[str, Any]:
         raise ConfigError(f"selection.commands {list(s.commands)}: give names among {sorted(COMMANDS)}")
     return {"commands": list(s.commands), "added_mass": selection_mass(train_cfg), "num_envs": int(s.num_envs),
             "duration_s": float(s.duration_s), "settle_s": float(s.settle_s),
-            "max_fall_rate": float(s.max_fall_rate), "seed": int(train_cfg.seed) + int(s.seed_offset)}
+            "max_fall_rate": float(train_cfg.task.max_fall_rate), "seed": int(train_cfg.seed) + int(s.seed_offset)}
 
 
 def candidates_of(log_dir: Path, max_candidates: int) -> list[Path]:
@@ -84,7 +85,7 @@ def initial_candidate(train_cfg: DictConfig) -> Path | None:
     own = Path(init).parent / "config.yaml"
     if not own.is_file():
         return None
-    saved = OmegaConf.load(own)
+    saved = load_saved_config(own, quiet=True)
 
     def plain(cfg: DictConfig, key: str) -> Any:
         value = OmegaConf.select(cfg, key)

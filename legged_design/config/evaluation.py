@@ -83,8 +83,6 @@ class RolloutConfig:
 class VelocityConfig:
     num_envs: int = count(20)
     """Robots per command."""
-    max_fall_rate: float = fraction(0.05)
-    """Transitional: read ``task.max_fall_rate``."""
     duration_s: float = positive(10.0)
     settle_s: float = nonneg(2.0)
     v_min: float = number(0.0)
@@ -103,8 +101,6 @@ class VelocityConfig:
 @dataclass
 class CotConfig:
     num_envs: int = count(50)
-    max_fall_rate: float = fraction(0.05)
-    """Transitional: read ``task.max_fall_rate``."""
     duration_s: float = positive(10.0)
     settle_s: float = nonneg(2.0)
     velocities: list[float] = _field([0.25, 0.5, 0.75, 1.0], Check(lo=0.0, lo_open=True, min_length=1))
@@ -120,8 +116,6 @@ class PayloadConfig:
 
     num_envs: int = count(20)
     """Robots per (command, mass) pair."""
-    max_fall_rate: float = fraction(0.05)
-    """Transitional: read ``task.max_fall_rate``."""
     duration_s: float = positive(10.0)
     settle_s: float = nonneg(2.0)
     max_mass: float = nonneg(4.0)

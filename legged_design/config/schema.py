@@ -58,7 +58,7 @@ __all__ = [
     "CotConfig", "DesignConfig", "DesignRandConfig", "DomainRandConfig", "EnvConfig", "InitConfig", "ModelConfig",
     "ObsTermConfig", "ObservationsConfig", "PayloadConfig", "PlayConfig", "RetrainConfig", "RewardsConfig",
     "RobotConfig", "RolloutConfig", "SelectionConfig", "SimConfig", "SpringConfig", "StaticsConfig", "TaskConfig",
-    "TerminationsConfig", "TrainConfig", "VelocityConfig", "check_config", "check_known_keys",
+    "TerminationsConfig", "TrainConfig", "VelocityConfig", "check_config", "check_known_keys", "evaluation_protocol",
     "motor_torque_limit", "recording_torque_limit",
 ]
 
@@ -107,6 +107,17 @@ class Config:
     codesign: CodesignConfig = field(default_factory=CodesignConfig)
     preset: str = MISSING
     """Name of the preset that sized this run (``conf/preset/``)."""
+
+
+def evaluation_protocol(cfg: Any, section: str) -> Any:
+    """The protocol of an evaluation (``cfg.<section>``: velocity, cot, payload, selection) with the task's bound
+    on falls (``task.max_fall_rate``) as its ``max_fall_rate``: what a sweep of a policy depends on, in one node
+    (the sweep caches key on it)."""
+    from omegaconf import OmegaConf
+
+    node = OmegaConf.create(OmegaConf.to_container(cfg[section], resolve=True))
+    node.max_fall_rate = float(cfg.task.max_fall_rate)
+    return node
 
 
 def check_config(cfg: Any) -> None:

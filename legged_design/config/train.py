@@ -104,8 +104,6 @@ class SelectionConfig:
     """Robots per command."""
     duration_s: float = positive(10.0)
     settle_s: float = nonneg(1.0)
-    max_fall_rate: float = fraction(0.05)
-    """Transitional: read ``task.max_fall_rate``."""
     max_candidates: int = count(4)
     """Trained checkpoints judged (the last ones); a fine-tune's initial weights are judged after them when
     they fit its network."""

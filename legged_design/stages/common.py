@@ -3,22 +3,18 @@
 from __future__ import annotations
 
 import os
-import random
 import sys
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import hydra
-import numpy as np
-import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from legged_design.analysis.sweep_cache import cached_sweep  # noqa: F401 - re-exported for the stages
 from legged_design.config import CONF_DIR
 from legged_design.config.schema import check_config
 from legged_design.errors import InputError
 from legged_design.jsonio import write_json  # noqa: F401 - re-exported for the stages
+from legged_design.runtime import seed_everything, set_torch_threads  # noqa: F401 - re-exported for the stages
 
 
 def stage_main(func: Callable[[DictConfig], Any]) -> Callable[[], Any]:
@@ -100,19 +96,3 @@ def hydra_error_line(err: BaseException) -> str | None:
         lines = [line for line in str(err).splitlines() if line.strip()]
         return "; ".join(lines[:2]) if lines else type(err).__name__
     return None
-
-
-def seed_everything(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed)  # noqa: NPY002 - seeds the legacy global RNG that third-party code may use
-    torch.manual_seed(seed)
-
-
-def set_torch_threads(n: int) -> None:
-    if n > 0:
-        torch.set_num_threads(n)
-
-
-def save_config(cfg: DictConfig, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    OmegaConf.save(cfg, path, resolve=True)

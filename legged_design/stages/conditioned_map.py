@@ -45,13 +45,14 @@ def evaluate_conditioned_map(cfg: DictConfig) -> dict[str, dict[str, Any]]:
         objective.added_mass = mass
         print(f"[conditioned_map] {designs} designs x {cfg.codesign.map_robots} robots at +{mass:g} kg with "
               f"{checkpoint}")
-        result = {"checkpoint": str(checkpoint), **design_map(objective, bounds, resolution)}
+        walk_bound = float(cfg.task.max_fall_rate)
+        result = {"checkpoint": str(checkpoint), **design_map(objective, bounds, resolution, walk_bound)}
         stem = f"conditioned_map_{mass_tag(mass)}"
         write_json(paths.eval / f"{stem}.json", result)
         plot_design_map(result, paths.eval / f"{stem}.png")
         print(f"[conditioned_map] +{mass:g} kg, no spring: falls {result['no_spring']['fall_rate']:.2f}, |v_x err| "
               f"{result['no_spring']['vx_error']:.3f} m/s; {100 * result['share_of_designs_walking']:.0f} % of the "
-              f"slice designs walk (<= 5 % falls) -> {paths.eval / (stem + '.json')}")
+              f"slice designs walk (<= {100 * result['max_fall_rate']:g} % falls) -> {paths.eval / (stem + '.json')}")
         results[mass_tag(mass)] = result
     return results
 

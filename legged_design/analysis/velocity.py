@@ -1,0 +1,222 @@
+"""Maximum forward velocity of a policy: the sweep of forward commands, the definition, the table over seeds.
+
+Protocol (it flatters neither side): every policy is evaluated with the same sweep of forward commands
+``v_min … v_max`` in steps of ``v_step`` (vy = yaw = 0), ``num_envs`` robots per command, ``settle_s`` of settling
+and then ``duration_s`` of measurement, at each mass of ``velocity.masses``, without noise, pushes or friction
+randomisation. All commands run in one batch (robots × commands environments).
+
+The **maximum forward velocity** (:func:`max_velocity`) is the highest mean measured v_x (over robots that did not
+fall, body frame) among commands where at most ``max_fall_rate`` of the robots fell (0 m/s when no command
+qualifies). When the top command of the sweep qualifies, the sweep rather than the policy set the maximum: it is
+flagged ``censored_by_v_max``. The curriculum's converged forward range (the paper's measure) is reported beside
+it. Seeds give mean ± 95 % CI (Student t); the gain is PEA over baseline in %, also paired seed by seed, and as a
+paired Student-t interval on the per-seed log ratio (``log_ratio_paired``). At ``velocity.envelope_off_masses``
+the sweep runs again with the motor's torque-speed envelope off: the velocity the real motor limits cost
+(``envelope_off``), beside how often the envelope bound the motors at the fastest qualifying command
+(``envelope_binding_at_max``).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from legged_design.analysis.closed_loop import load_train_config
+from legged_design.analysis.evaluation import run_policy, tracking_summary
+from legged_design.analysis.policy_sweep import batched_policy, policy_checkpoint, set_torch_threads
+from legged_design.analysis.stats import mean_ci95, paired_log_ratio
+from legged_design.analysis.sweep_cache import cached_sweep
+
+#: The paper's maximum velocities (converged curriculum ranges after 10 000 iterations).
+PAPER = {"baseline_m_s": 2.5083, "pea_m_s": 2.9876, "gain_percent": 19.11}
+
+#: Per-policy cache file, in the policy's run directory.
+CACHE_FILE = "velocity_sweep.json"
+
+
+def velocity_commands(vc: Any) -> np.ndarray:
+    """The forward commands of the sweep: ``v_min … v_max`` (inclusive) in steps of ``v_step``."""
+    return np.round(np.arange(vc.v_min, vc.v_max + 1e-9, vc.v_step), 6)
+
+
+def _qualifies(row: dict[str, Any], max_fall_rate: float) -> bool:
+    v = row["vx_mean"]
+    return row["fall_rate"] <= max_fall_rate and v is not None and bool(np.isfinite(v))
+
+
+def max_velocity(curve: Sequence[dict[str, Any]], max_fall_rate: float) -> dict[str, Any]:
+    """The maximum forward velocity of one velocity curve (rows in increasing command order, each with
+    ``fall_rate`` and ``vx_mean``).
+
+    A command qualifies when at most ``max_fall_rate`` of its robots fell and its mean v_x is finite; the maximum
+    is the highest mean v_x among qualifying commands (0 m/s when none qualifies). ``censored_by_v_max``: the top
+    command qualifies, so a faster sweep might find more. ``envelope_binding_at_max``: the row's
+    ``motor_envelope_binding_fraction`` at the maximum (None without a maximum).
+    """
+    ok = [r for r in curve if _qualifies(r, max_fall_rate)]
+    censored = bool(ok) and ok[-1] is curve[-1]
+    best = max(ok, key=lambda r: r["vx_mean"], default=None)
+    return {
+        # no command with few enough falls: the policy cannot walk reliably at this mass, 0 m/s
+        "max_velocity": best["vx_mean"] if best else 0.0,
+        "censored_by_v_max": censored,
+        # how often the torque-speed envelope bound the motors on the fastest qualifying command
+        "envelope_binding_at_max": best.get("motor_envelope_binding_fraction") if best else None,
+    }
+
+
+def velocity_curve(env: Any, policy: Any, commands: np.ndarray, robots: int, mass: float, vc: Any,
+                   name: str) -> dict[str, Any]:
+    """One mass: every command on ``robots`` robots in one batch, the curve and its :func:`max_velocity`."""
+    cmd = np.zeros((robots * len(commands), 3))
+    cmd[:, 0] = np.repeat(commands, robots)
+    run = run_policy(env, policy, cmd, float(mass), float(vc.duration_s), float(vc.settle_s))
+    rows = []
+    for i, v in enumerate(commands):
+        s = tracking_summary(run.subset(np.arange(i * robots, (i + 1) * robots)), env.torque_limit)
+        rows.append({"vx_cmd": float(v), "vx_mean": s["vx_mean"], "fall_rate": s["fall_rate"],
+                     "vx_abs_error": s["vx_abs_error"], "joint_speed_abs_p99": s["joint_speed_abs_p99"],
+                     "motor_envelope_binding_fraction": s["motor_envelope_binding_fraction"]})
+    best = max_velocity(rows, float(vc.max_fall_rate))
+    if best["censored_by_v_max"]:
+        print(f"[velocity] warning: {name} at +{float(mass):g} kg still walks at the top command "
+              f"{commands[-1]:g} m/s; raise velocity.v_max for an uncensored maximum")
+    return {"curve": rows, **best}
+
+
+def velocity_sweep(train_dir: Path, vc: Any, torch_threads: int = 0) -> dict[str, Any]:
+    """Sweep forward commands for the policy trained in ``train_dir`` (its own saved configuration) at every mass
+    of ``vc.masses``; with ``vc.envelope_off_masses``, again at those masses with the motor's torque-speed envelope
+    switched off. Kept in ``<train_dir>/velocity_sweep.json`` and reused while checkpoint and protocol ``vc``
+    match (a rerun with more seeds sweeps only the new ones)."""
+    checkpoint = policy_checkpoint(train_dir)
+    return cached_sweep(train_dir, checkpoint, vc, CACHE_FILE,
+                        lambda: measure_velocity(train_dir, checkpoint, vc, torch_threads))
+
+
+def measure_velocity(train_dir: Path, checkpoint: Path, vc: Any, torch_threads: int = 0) -> dict[str, Any]:
+    """The sweep of :func:`velocity_sweep`, always measured (no cache)."""
+    cfg = load_train_config(train_dir)
+    set_torch_threads(torch_threads)
+    commands = velocity_commands(vc)
+    n = int(vc.num_envs)
+    seconds = vc.duration_s + vc.settle_s
+    result: dict[str, Any] = {"checkpoint": str(checkpoint), "masses": {}}
+    env, policy = batched_policy(cfg, checkpoint, n * len(commands), seconds)
+    for mass in vc.masses:
+        result["masses"][str(float(mass))] = velocity_curve(env, policy, commands, n, float(mass), vc, train_dir.name)
+    if list(vc.envelope_off_masses) and env.motor_envelope:
+        off, policy_off = batched_policy(cfg, checkpoint, n * len(commands), seconds,
+                                         control_overrides={"motor_envelope": False})
+        result["envelope_off"] = {str(float(m)): velocity_curve(off, policy_off, commands, n, float(m), vc,
+                                                                train_dir.name)
+                                  for m in vc.envelope_off_masses}
+    curriculum = train_dir / "curriculum.json"
+    if curriculum.is_file():
+        result["curriculum_max_lin_vel_x"] = json.loads(curriculum.read_text())["lin_vel_x"][1]
+    return result
+
+
+def gain_percent(pea: float, baseline: float) -> float:
+    """PEA over baseline in % (NaN where the baseline has no positive velocity)."""
+    return 100.0 * (pea - baseline) / baseline if baseline and np.isfinite(baseline) and baseline > 0 else float("nan")
+
+
+def velocity_table(runs: dict[str, dict[str, Any]], variants: Sequence[str], seeds: Sequence[int],
+                   masses: Sequence[float]) -> list[dict[str, Any]]:
+    """One row per mass: per variant the maximum velocity's mean ± 95 % CI over ``seeds`` (runs named
+    ``<variant>_s<seed>``, results of :func:`velocity_sweep`), with the motor envelope off where every run has
+    that sweep, and PEA against the baseline (gain of the means, paired gains, paired log ratio)."""
+    table = []
+    for mass in masses:
+        key = str(float(mass))
+        row: dict[str, Any] = {"added_mass": float(mass)}
+        for variant in variants:
+            at = [runs[f"{variant}_s{s}"]["masses"][key] for s in seeds]
+            values = [a["max_velocity"] for a in at]
+            mean, ci, count = mean_ci95(np.array(values))
+            row[variant] = {"max_velocity_mean": mean, "ci95": ci, "seeds": count, "per_seed": values,
+                            "censored_seeds": sum(bool(a.get("censored_by_v_max")) for a in at)}
+        off = [runs[f"{v}_s{s}"].get("envelope_off", {}).get(key) for v in variants for s in seeds]
+        if all(o is not None for o in off):
+            for variant in variants:
+                values = [runs[f"{variant}_s{s}"]["envelope_off"][key]["max_velocity"] for s in seeds]
+                mean, ci, _ = mean_ci95(np.array(values))
+                row[variant]["envelope_off"] = {"max_velocity_mean": mean, "ci95": ci, "per_seed": values}
+        if "pea" in row and "baseline" in row:
+            row.update(pea_against_baseline(row["pea"]["per_seed"], row["baseline"]["per_seed"],
+                                            row["pea"]["max_velocity_mean"], row["baseline"]["max_velocity_mean"]))
+        table.append(row)
+    return table
+
+
+def pea_against_baseline(pea: Sequence[float], baseline: Sequence[float], pea_mean: float,
+                         baseline_mean: float) -> dict[str, Any]:
+    """``gain_percent`` of the means; ``gain_percent_paired``: seed s of PEA against seed s of the baseline (same
+    seed, same budget), mean ± 95 % CI of the per-seed gains; ``log_ratio_paired``: the paired log ratio."""
+    pairs = [gain_percent(p, b) for p, b in zip(pea, baseline, strict=True)]
+    g_mean, g_ci, _ = mean_ci95(np.array(pairs))
+    return {"gain_percent": gain_percent(pea_mean, baseline_mean),
+            "gain_percent_paired": {"mean": g_mean, "ci95": g_ci, "per_seed": pairs},
+            "log_ratio_paired": paired_log_ratio(list(pea), list(baseline))}
+
+
+def velocity_result(vc: Any, runs: dict[str, dict[str, Any]], variants: Sequence[str],
+                    seeds: Sequence[int]) -> dict[str, Any]:
+    """What ``eval/velocity.json`` holds (less the figure): protocol, table, per-policy sweeps, curriculum maxima
+    and the paper's numbers."""
+    table = velocity_table(runs, variants, seeds, list(vc.masses))
+    curriculum = {k: v.get("curriculum_max_lin_vel_x") for k, v in runs.items()}
+    return {"protocol": {k: vc[k] for k in vc}, "table": table, "runs": runs,
+            "curriculum_max_lin_vel_x": curriculum, "paper": PAPER}
+
+
+def summary_lines(result: dict[str, Any], variants: Sequence[str]) -> list[str]:
+    """The lines the stage prints: per mass the variants' maxima and the gain, the paired ratio, the envelope-off
+    maxima."""
+    lines = []
+    for row in result["table"]:
+        mass = f"+{row['added_mass']:g} kg"
+        parts = [f"{v}: {row[v]['max_velocity_mean']:.3f} ± {row[v]['ci95']:.3f} m/s" for v in variants]
+        gain = row.get("gain_percent", np.nan)
+        lines.append(f"[velocity] {mass}: " + ", ".join(parts)
+                     + (f", gain {gain:+.1f} %" if np.isfinite(gain) else ""))
+        lr = row.get("log_ratio_paired")
+        if lr and lr["pairs"] > 1:
+            lo, hi = lr["ratio_ci95"]
+            lines.append(f"[velocity] {mass}, PEA / baseline paired over seeds: ratio {lr['ratio']:.3f}, "
+                         f"95 % CI [{lo:.3f}, {hi:.3f}] (Student t on the log ratio, {lr['pairs']} pairs, "
+                         f"{lr['excluded']} excluded)")
+        for variant in variants:
+            if "envelope_off" in row[variant]:
+                o = row[variant]["envelope_off"]
+                lines.append(f"[velocity] {mass}, {variant} with the motor envelope off: "
+                             f"{o['max_velocity_mean']:.3f} ± {o['ci95']:.3f} m/s")
+    return lines
+
+
+def plot_velocity_curves(runs: dict[str, dict[str, Any]], path: Path, max_fall_rate: float) -> Path:
+    """Measured against commanded v_x per mass, one line per policy; commands with more than ``max_fall_rate``
+    falls are left out (PEA green, baseline grey)."""
+    from legged_design.analysis.plots import plt, save_figure  # sets the headless backend first
+
+    masses = sorted({m for r in runs.values() for m in r["masses"]}, key=float)
+    fig, axes = plt.subplots(1, len(masses), figsize=(5.5 * len(masses), 4.2), squeeze=False)
+    for ax, mass in zip(axes[0], masses, strict=True):
+        for name, r in runs.items():
+            curve = r["masses"][mass]["curve"]
+            x = [c["vx_cmd"] for c in curve]
+            y = [c["vx_mean"] if c["fall_rate"] <= max_fall_rate else np.nan for c in curve]
+            ax.plot(x, y, marker=".", label=name, color="tab:green" if name.startswith("pea") else "tab:gray")
+        lim = max(c["vx_cmd"] for r in runs.values() for c in r["masses"][mass]["curve"])
+        ax.plot([0, lim], [0, lim], "k:", linewidth=0.8, label="measured = command")
+        ax.set_title(f"+{float(mass):g} kg (points with ≤ {100 * max_fall_rate:g} % falls)")
+        ax.set_xlabel("commanded v_x [m/s]")
+        ax.set_ylabel("measured v_x [m/s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    return save_figure(fig, path)

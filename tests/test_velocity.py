@@ -1,0 +1,152 @@
+"""The maximum forward velocity: the definition on hand-built curves, the table over seeds on hand-made per-seed
+maxima, the printed lines, the figure's fall bound and the per-policy cache."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from legged_design.analysis import velocity
+from legged_design.analysis.velocity import max_velocity, summary_lines, velocity_commands, velocity_table
+
+T1 = 12.706204736174698  # Student t, 97.5 % quantile, 1 degree of freedom (two seeds)
+BOUND = 0.1  # the fall bound of these tests (the configuration's comes from cfg.velocity.max_fall_rate)
+nan = float("nan")
+
+
+def row(cmd: float, vx: float | None, fall: float, binding: float | None = None) -> dict:
+    return {"vx_cmd": cmd, "vx_mean": vx, "fall_rate": fall, "motor_envelope_binding_fraction": binding}
+
+
+def test_a_slow_command_that_fails_does_not_stop_a_faster_one_that_passes():
+    curve = [row(0.2, 0.18, 0.5), row(0.4, 0.37, 0.0, 0.25), row(0.6, 0.52, 0.3)]
+    assert max_velocity(curve, BOUND) == {"max_velocity": 0.37, "censored_by_v_max": False,
+                                          "envelope_binding_at_max": 0.25}
+    # a failure between two passes: the faster pass counts, and it is the top command (censored)
+    curve = [row(0.2, 0.19, 0.0), row(0.4, 0.38, 0.5), row(0.6, 0.55, 0.0, 0.5)]
+    assert max_velocity(curve, BOUND) == {"max_velocity": 0.55, "censored_by_v_max": True,
+                                          "envelope_binding_at_max": 0.5}
+
+
+def test_the_maximum_is_the_highest_measured_mean_not_the_highest_command():
+    # the top command walks (at the bound exactly: qualifies) but slower than the one below it
+    curve = [row(0.4, 0.41, 0.0, 0.125), row(0.6, 0.35, BOUND, 0.75)]
+    best = max_velocity(curve, BOUND)
+    assert best["max_velocity"] == 0.41 and best["envelope_binding_at_max"] == 0.125
+    assert best["censored_by_v_max"] is True  # the top command qualifies: a faster sweep might find more
+
+
+def test_no_finite_mean_or_no_qualifying_command_gives_zero_and_no_binding():
+    assert max_velocity([row(0.2, nan, 0.0), row(0.4, None, 0.0)], BOUND) == {
+        "max_velocity": 0.0, "censored_by_v_max": False, "envelope_binding_at_max": None}
+    assert max_velocity([row(0.2, 0.2, 0.5), row(0.4, 0.4, 1.0)], BOUND)["max_velocity"] == 0.0
+    # the top command has no finite mean: not censored, the slower one is the maximum
+    best = max_velocity([row(0.2, 0.21, 0.0), row(0.4, nan, 0.0)], BOUND)
+    assert best["max_velocity"] == 0.21 and best["censored_by_v_max"] is False
+
+
+def test_the_commands_run_from_v_min_to_v_max_inclusive():
+    vc = OmegaConf.create({"v_min": 0.0, "v_max": 0.4, "v_step": 0.2})
+    np.testing.assert_allclose(velocity_commands(vc), [0.0, 0.2, 0.4])
+
+
+def _runs() -> dict:
+    """Per-seed maxima by hand; every run also has an envelope-off sweep at 0 kg, pea_s1 lacks it at 2 kg."""
+    def sweep(maxima: dict[str, float], off: dict[str, float], censored: str | None = None) -> dict:
+        return {"masses": {k: {"max_velocity": v, "censored_by_v_max": k == censored} for k, v in maxima.items()},
+                "envelope_off": {k: {"max_velocity": v} for k, v in off.items()}}
+
+    return {
+        "pea_s0": sweep({"0.0": 1.2, "1.0": 0.9, "2.0": 0.3}, {"0.0": 1.3, "2.0": 0.4}, censored="0.0"),
+        "pea_s1": sweep({"0.0": 0.9, "1.0": 0.0, "2.0": 0.0}, {"0.0": 1.0}),
+        "baseline_s0": sweep({"0.0": 1.0, "1.0": 0.5, "2.0": 0.0}, {"0.0": 1.1, "2.0": 0.1}),
+        "baseline_s1": sweep({"0.0": 1.0, "1.0": 0.0, "2.0": 0.0}, {"0.0": 1.1, "2.0": 0.1}),
+    }
+
+
+def test_the_table_over_seeds_and_pea_against_baseline():
+    table = velocity_table(_runs(), ["baseline", "pea"], [0, 1], [0.0, 1.0, 2.0])
+    assert [r["added_mass"] for r in table] == [0.0, 1.0, 2.0]
+    r0, r1, r2 = table
+
+    # 0 kg: PEA 1.2 and 0.9 m/s, the baseline 1.0 and 1.0
+    assert r0["pea"]["per_seed"] == [1.2, 0.9] and r0["pea"]["seeds"] == 2
+    assert r0["pea"]["max_velocity_mean"] == pytest.approx(1.05)
+    assert r0["pea"]["ci95"] == pytest.approx(T1 * 0.15)  # sd 0.3 / sqrt(2), over sqrt(2) seeds
+    assert r0["baseline"]["ci95"] == pytest.approx(0.0)
+    assert (r0["pea"]["censored_seeds"], r0["baseline"]["censored_seeds"]) == (1, 0)
+    assert r0["gain_percent"] == pytest.approx(5.0)  # 1.05 against 1.0
+    assert r0["gain_percent_paired"]["per_seed"] == pytest.approx([20.0, -10.0])
+    assert r0["gain_percent_paired"]["mean"] == pytest.approx(5.0)
+    assert r0["gain_percent_paired"]["ci95"] == pytest.approx(T1 * 15.0)  # sd 30 / sqrt(2), over sqrt(2)
+    lr = r0["log_ratio_paired"]
+    assert lr["pairs"] == 2 and lr["excluded"] == 0
+    assert lr["ratio"] == pytest.approx(math.exp((math.log(1.2 / 1.0) + math.log(0.9 / 1.0)) / 2))
+    half = T1 * abs(math.log(1.2) - math.log(0.9)) / 2  # sd |d1 - d2| / sqrt(2), over sqrt(2)
+    assert lr["ratio_ci95"] == pytest.approx([math.sqrt(1.2 * 0.9) * math.exp(-half),
+                                              math.sqrt(1.2 * 0.9) * math.exp(half)])
+    # the motor envelope off: every run has that sweep at 0 kg
+    assert r0["pea"]["envelope_off"] == {"max_velocity_mean": pytest.approx(1.15), "ci95": pytest.approx(T1 * 0.15),
+                                         "per_seed": [1.3, 1.0]}
+    assert r0["baseline"]["envelope_off"]["max_velocity_mean"] == pytest.approx(1.1)
+
+    # 1 kg: a seed of each at 0 m/s; the gain of the means counts it, the ratio cannot
+    assert r1["pea"]["max_velocity_mean"] == pytest.approx(0.45)
+    assert r1["baseline"]["max_velocity_mean"] == pytest.approx(0.25)
+    assert r1["gain_percent"] == pytest.approx(80.0)
+    assert r1["gain_percent_paired"]["per_seed"][0] == pytest.approx(80.0)
+    assert np.isnan(r1["gain_percent_paired"]["per_seed"][1])  # over a 0 m/s baseline: no gain
+    assert r1["gain_percent_paired"]["mean"] == pytest.approx(80.0) and np.isnan(r1["gain_percent_paired"]["ci95"])
+    assert r1["log_ratio_paired"]["pairs"] == 1 and r1["log_ratio_paired"]["excluded"] == 1
+    assert r1["log_ratio_paired"]["ratio"] == pytest.approx(1.8)
+    assert "envelope_off" not in r1["pea"]  # no run swept it there
+
+    # 2 kg: the baseline never walks: no gain; pea_s1 lacks the envelope-off sweep: none for anyone
+    assert np.isnan(r2["gain_percent"]) and np.isnan(r2["gain_percent_paired"]["mean"])
+    assert "envelope_off" not in r2["pea"] and "envelope_off" not in r2["baseline"]
+
+
+def test_a_table_without_both_variants_has_no_gain():
+    (r,) = velocity_table(_runs(), ["pea"], [0, 1], [0.0])
+    assert set(r) == {"added_mass", "pea"}
+
+
+def test_the_summary_lines():
+    table = velocity_table(_runs(), ["baseline", "pea"], [0, 1], [0.0, 1.0, 2.0])
+    lines = summary_lines({"table": table}, ["baseline", "pea"])
+    assert lines[0] == "[velocity] +0 kg: baseline: 1.000 ± 0.000 m/s, pea: 1.050 ± 1.906 m/s, gain +5.0 %"
+    assert lines[1].startswith("[velocity] +0 kg, PEA / baseline paired over seeds: ratio 1.039, 95 % CI [")
+    assert lines[1].endswith("(Student t on the log ratio, 2 pairs, 0 excluded)")
+    assert lines[2] == "[velocity] +0 kg, baseline with the motor envelope off: 1.100 ± 0.000 m/s"
+    assert lines[3] == "[velocity] +0 kg, pea with the motor envelope off: 1.150 ± 1.906 m/s"
+    # one pair only: no paired line
+    assert lines[4] == "[velocity] +1 kg: baseline: 0.250 ± 3.177 m/s, pea: 0.450 ± 5.718 m/s, gain +80.0 %"
+    assert lines[5] == "[velocity] +2 kg: baseline: 0.000 ± 0.000 m/s, pea: 0.150 ± 1.906 m/s"  # no gain
+    assert len(lines) == 6
+
+
+def test_the_figure_leaves_out_commands_above_the_given_fall_bound(tmp_path, monkeypatch):
+    from legged_design.analysis import plots
+
+    figures = []
+    monkeypatch.setattr(plots, "save_figure", lambda fig, path: figures.append(fig) or path)
+    curve = [row(0.2, 0.2, 0.0), row(0.4, 0.38, 0.25), row(0.6, 0.5, 0.2)]
+    runs = {"pea_s0": {"masses": {"0.0": {"curve": curve}}}}
+    velocity.plot_velocity_curves(runs, tmp_path / "v.png", 0.2)
+    ax = figures[0].axes[0]
+    assert ax.get_title() == "+0 kg (points with ≤ 20 % falls)"
+    y = ax.get_lines()[0].get_ydata()
+    assert y[0] == 0.2 and np.isnan(y[1]) and y[2] == 0.5
+
+
+def test_the_sweep_is_kept_beside_the_policy_and_reused(tmp_path, monkeypatch):
+    (tmp_path / "model_3.pt").write_bytes(b"weights")
+    calls = []
+    monkeypatch.setattr(velocity, "measure_velocity", lambda d, ckpt, vc, threads: calls.append(ckpt) or {"n": 1})
+    vc = OmegaConf.create({"v_max": 0.4})
+    assert velocity.velocity_sweep(tmp_path, vc) == {"n": 1}
+    assert velocity.velocity_sweep(tmp_path, vc) == {"n": 1}
+    assert calls == [tmp_path / "model_3.pt"] and (tmp_path / "velocity_sweep.json").is_file()
