@@ -50,3 +50,20 @@ def stage_error_line(main: Callable[[], object], monkeypatch, capsys, *argv: str
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in err, err
     return lines[0]
+
+
+@pytest.fixture(scope="module")
+def robot():
+    """Bolt's robot description (``resources/robots/bolt/``)."""
+    from legged_design.robots.description import load_robot
+
+    return load_robot("bolt")
+
+
+@pytest.fixture(scope="module")
+def sm(robot):
+    """A quasi-static model of Bolt with the schema's statics settings, no random starts."""
+    from legged_design.analysis.statics import StaticsModel
+    from legged_design.config.schema import StaticsConfig
+
+    return StaticsModel(robot, StaticsConfig(random_starts=0))

@@ -28,21 +28,12 @@ from legged_design.config.schema import RetrainConfig, StaticsConfig
 from legged_design.design.params import theta_to_joint
 from legged_design.errors import InputError
 from legged_design.paths import RunPaths
-from legged_design.robots.description import load_robot
 from legged_design.stages.statics import resolve_design_file
 
 G = 9.81
 MU = 1.0  # friction coefficient of the LP in these tests
 
 
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot("bolt")
-
-
-@pytest.fixture(scope="module")
-def sm(robot):
-    return StaticsModel(robot, StaticsConfig(random_starts=0))
 
 
 def _joint(robot, name: str) -> int:

@@ -162,14 +162,6 @@ def test_the_base_rotation_turns_the_support_direction_upright_without_yaw():
     assert np.linalg.det(R) == pytest.approx(1.0) and abs(R[1, 0]) < 1e-12  # base x axis: no yaw
 
 
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot("bolt")
-
-
-@pytest.fixture(scope="module")
-def sm(robot):
-    return StaticsModel(robot, StaticsConfig(random_starts=0))
 
 
 def test_a_balanced_pose_has_its_com_above_the_support_and_its_feet_on_the_floor(robot, sm):
