@@ -4,7 +4,8 @@
 # dependencies installed with the project: dev,warp; drop warp to leave MuJoCo Warp out), TORCH (the torch
 # requirement installed first) and TORCH_INDEX (the index it comes from; empty: pip's configured index, which on
 # PyPI serves a CUDA build for Linux: https://download.pytorch.org/whl/cpu gives the CPU wheel, .../whl/cu128 a
-# CUDA 12.8 build). compare-optimizers also takes METHODS, SEEDS and BUDGET; headline takes HEADLINE_SEEDS.
+# CUDA 12.8 build). compare-optimizers also takes METHODS, SEEDS and BUDGET; headline takes HEADLINE_SEEDS;
+# gpu-check takes DEVICE (cuda:0; cpu: the shrunk check the tests run).
 PYTHON ?= python3
 VENV ?= .venv
 TORCH ?= torch==2.13.0
@@ -18,12 +19,15 @@ METHODS ?= composite composite_fb saas gp random grid
 SEEDS ?= 5
 BUDGET ?= 40
 HEADLINE_SEEDS ?= [0,1,2,3,4]
+DEVICE ?= cuda:0
+GPU_CHECK_CPU := --device cpu --num-envs 32 --env-seconds 0.5 --iterations 1 --warmup 1 --paper-iterations 2 \
+  --paper-override env.num_envs=32 train.num_steps_per_env=8
 TEST_WORKERS ?= 2
 PY := $(VENV)/bin/python
 RUN := $(PY) -m legged_design.stages
 OVR := name=$(NAME) preset=$(PRESET) sim.backend=$(SIM) $(ARGS)
 
-.PHONY: help install test test-all test-slow lint bench bench-env bench-objective compare-rewards train train-conditioned conditioned-map play eval-walk tensorboard \
+.PHONY: help install test test-all test-slow lint bench bench-env bench-train gpu-check bench-objective compare-rewards train train-conditioned conditioned-map play eval-walk tensorboard \
         rollout optimize compare-optimizers bo-recovery retrain velocity cot payload statics closed-loop codesign-loop codesign report report-check pipeline headline clean-runs
 
 help:  ## list the targets
@@ -53,6 +57,12 @@ bench: bench-env bench-objective  ## all benchmarks
 
 bench-env: $(PY)  ## env vs raw batched physics vs naive loop, per backend (ARGS: --backend, --device, --num-envs) -> runs/bench/env.json
 	$(PY) benchmarks/bench_env.py $(ARGS)
+
+bench-train: $(PY)  ## PPO training throughput: collection and iteration env steps/s, learner share, ratio to raw physics (ARGS: --backend, --num-envs, --label) -> runs/bench/train.json
+	$(PY) benchmarks/bench_train.py $(ARGS)
+
+gpu-check: $(PY)  ## the GPU check (<= 8 min on one GPU): warp equivalence, throughput at 1024/4096/8192 robots, paper preset 50 iterations -> runs/bench/gpu.json; DEVICE=cpu: shrunk, on warp's CPU device
+	$(PY) benchmarks/gpu_check.py $(if $(filter cpu,$(DEVICE)),$(GPU_CHECK_CPU),--device $(DEVICE)) $(ARGS)
 
 bench-objective: $(PY)  ## batched design objective throughput (theta/s)
 	$(PY) benchmarks/bench_objective.py

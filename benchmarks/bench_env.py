@@ -31,6 +31,7 @@ from hydra import compose, initialize_config_dir
 from legged_design.config import CONF_DIR
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.sim import BACKENDS
+from legged_design.sim.throughput import raw_physics_rate
 from legged_design.sim.warp_sim import warp_available
 
 
@@ -64,15 +65,7 @@ def bench(num_envs: int, seconds: float, naive_envs: int, backend: str = "mujoco
     # only the stepping is timed.
     sim = env.sim
     snapshot = sim.snapshot()
-    stepped, elapsed = 0, 0.0
-    while elapsed < seconds:
-        sim.restore(snapshot)
-        start = time.perf_counter()
-        for _ in range(10):
-            sim.step(decimation)
-        elapsed += time.perf_counter() - start
-        stepped += 10
-    raw_rate = stepped * decimation * num_envs / elapsed
+    raw_rate = raw_physics_rate(sim, decimation, seconds)
     record = {
         "backend": backend,
         "device": sim.device,
@@ -85,7 +78,7 @@ def bench(num_envs: int, seconds: float, naive_envs: int, backend: str = "mujoco
         "env_over_raw": env_rate / raw_rate,
         "env_over_naive": None,
     }
-    if backend != "mujoco_batch":
+    if backend != "mujoco_batch" or naive_envs <= 0:
         return record
 
     # (c) what a Gymnasium-style vector env does per environment and step: write the action, mj_step with

@@ -9,6 +9,7 @@ skip, naming the reason, where it is not installed; the buffer-size and backend-
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -26,6 +27,8 @@ from legged_design.sim.warp_sim import SimBufferError, derived_buffer_sizes, war
 
 needs_warp = pytest.mark.skipif(warp_available() is not None, reason=f"warp backend: {warp_available()}")
 
+WARP_DEVICE = os.environ.get("LEGGED_DESIGN_WARP_DEVICE", "cpu")
+"""Warp device of the equivalence test (``make gpu-check`` runs it on ``cuda:0``)."""
 QPOS_TOL = 1e-4
 """Largest |q_warp − q_batch| over the horizon [m or rad]."""
 QVEL_TOL = 2e-3
@@ -106,7 +109,7 @@ def test_warp_follows_mujoco_batch_with_the_same_actions_springs_and_masses(robo
     batch = BatchSim(model, n)
     from legged_design.sim.warp_sim import WarpSim
 
-    warp = WarpSim(robot.load_model(), n, mirror=mirror)
+    warp = WarpSim(robot.load_model(), n, device=WARP_DEVICE, mirror=mirror)
     for sim in (batch, warp):
         _configure(sim, robot, sim.model, stiffness, rest, added, friction)
         sim.reset(np.arange(n), qpos, qvel)

@@ -226,6 +226,7 @@ class LeggedEnv(VecEnv):
         self.joint_ids = np.array([obj_id(mujoco.mjtObj.mjOBJ_JOINT, n) for n in r.joint_names])
         self.qpos_adr = torch.as_tensor(model.jnt_qposadr[self.joint_ids])
         self.qvel_adr = torch.as_tensor(model.jnt_dofadr[self.joint_ids])
+        self._qpos_adr_np, self._qvel_adr_np = self.qpos_adr.numpy(), self.qvel_adr.numpy()
         self.base_id = obj_id(mujoco.mjtObj.mjOBJ_BODY, r.base_body)
         if model.jnt_type[model.body_jntadr[self.base_id]] != mujoco.mjtJoint.mjJNT_FREE:
             raise ValueError(f"base body {r.base_body} must have a free joint")
@@ -308,22 +309,23 @@ class LeggedEnv(VecEnv):
             return sim.step(self.decimation)
         a = actions.double().numpy()
         diverged: list[np.ndarray] = []
-        qadr, vadr = self.qpos_adr.numpy(), self.qvel_adr.numpy()
-        qd_prev = sim.qvel[:, vadr].copy()
+        qadr, vadr = self._qpos_adr_np, self._qvel_adr_np
+        hook = self.substep_hook
+        # P and T: the control is the scaled action, the same at every substep (V: recomputed from q̇)
+        ctrl = law.ctrl_from_action(a) if law.base_law != "V" else None
+        qd_prev = sim.qvel[:, vadr]  # fancy indexing: a copy
         for _ in range(self.decimation):
-            q0, qd0 = sim.qpos[:, qadr].copy(), sim.qvel[:, vadr].copy()
+            qd0 = sim.qvel[:, vadr]
+            q0 = sim.qpos[:, qadr] if hook is not None else None
             if self._forcerange is not None:
                 lo, hi = self._apply_envelope(qd0)
-            if law.base_law == "V":
-                sim.ctrl[:] = law.velocity_torque(a, qd0, qd_prev, self.sim_dt)
-            else:
-                sim.ctrl[:] = law.ctrl_from_action(a)
+            sim.ctrl[:] = ctrl if ctrl is not None else law.velocity_torque(a, qd0, qd_prev, self.sim_dt)
             diverged.append(sim.step(1))
             if self._forcerange is not None:
                 self._count_envelope(sim.actuator_force, lo, hi)
             qd_prev = qd0
-            if self.substep_hook is not None:
-                self.substep_hook(q0, qd0, sim.actuator_force.copy(), sim.qfrc_spring[:, vadr].copy())
+            if hook is not None:
+                hook(q0, qd0, sim.actuator_force.copy(), sim.qfrc_spring[:, vadr])
         return np.unique(np.concatenate(diverged))
 
     def _apply_envelope(self, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
