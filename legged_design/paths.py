@@ -9,7 +9,7 @@
       rollouts/policy_mass_<m>/        the policy fine-tuned at one added mass (when the roll-outs fine-tune)
       design/mass_<m>[_seed<s>][_closed_loop]/   one BO run: history.jsonl, theta.json, cost maps
       design/table1.{csv,md}           the Table I equivalent
-      retrain/<variant>_s<seed>/       retraining runs (pea, baseline), each laid out like train/
+      retrain/<variant>_s<seed>/       retraining runs (pea, baseline, baseline_levels), each laid out like train/
       eval/                            velocity.json, cot.json, closed_loop.json and their figures
       report/                          index.html, report.md, figures
 
@@ -129,8 +129,8 @@ class RunPaths:
         return self.root / self.retrain_name(variant, seed)
 
     def retrain_runs(self, retrain_cfg: Any) -> list[tuple[str, Path]]:
-        """``(<variant>_s<seed>, directory)`` of every retraining run of ``retrain.variants`` x ``retrain.seeds``,
-        the runs the evaluation stages compare."""
+        """``(<variant>_s<seed>, directory)`` of every retraining run of ``retrain.variants`` (any of ``pea``,
+        ``baseline``, ``baseline_levels``) x ``retrain.seeds``, the runs the evaluation stages compare."""
         return [(f"{v}_s{int(s)}", self.retrain(v, int(s))) for v in retrain_cfg.variants for s in retrain_cfg.seeds]
 
     # -------------------------------------------------------------------------------------------- co-design

@@ -4,8 +4,9 @@ Every function returns (or edits in place) a training configuration for :func:`l
 none trains. The recipes:
 
 - :func:`variant_config`: a retraining run (``retrain``): ``pea`` (control type S, the design's spring on the
-  training stage's motor law) or ``baseline`` (the same law, no spring), both with :func:`payload_recipe` and the
-  command curriculum up to ``retrain.max_lin_vel_x``;
+  training stage's motor law), ``baseline`` (the same law, no spring) or ``baseline_levels`` (no spring, on
+  per-robot payload levels), each with :func:`payload_recipe` and the command curriculum up to
+  ``retrain.max_lin_vel_x``;
 - :func:`payload_recipe`: added base mass up to ``retrain.design_mass`` with its curriculum, optionally starting
   from the trained policy;
 - :func:`design_fine_tune_config`: the trained policy fine-tuned with one design by the retraining recipe for
@@ -24,6 +25,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from legged_design.analysis.closed_loop import spring_config
 from legged_design.config.schema import ObsTermConfig
+from legged_design.config.train import VARIANTS
 from legged_design.control import spring_motor_law
 from legged_design.envs.springs import spring_from_theta_file
 from legged_design.errors import ConfigError
@@ -31,16 +33,17 @@ from legged_design.paths import RunPaths, retrain_theta_file
 from legged_design.rl import CheckpointError, last_checkpoint, resolve_checkpoint
 from legged_design.robots.description import load_robot
 
-#: The retraining variants: with the design's spring, and the same recipe without it.
-VARIANTS = ("pea", "baseline")
 #: The conditioned actor's design term (physical K [N·m/rad] and q0 [rad] per joint, both of order one).
 DESIGN_TERM = ObsTermConfig(scale=1.0, noise=0.0)
 
 
 def variant_config(cfg: DictConfig, variant: str, seed: int) -> DictConfig:
-    """The training configuration of one retraining run (``retrain/<variant>_s<seed>/``)."""
+    """The training configuration of one retraining run (``retrain/<variant>_s<seed>/``). ``baseline_levels`` is
+    ``baseline`` with the payload curriculum on per-robot levels (``retrain.mass_curriculum=true`` with
+    ``env.domain_rand.added_mass_curriculum_mode=per_robot``), so that each robot trains at the load it carries:
+    the no-spring policy at its best payload recipe, not only at the one the PEA policy retrains with."""
     if variant not in VARIANTS:
-        raise ConfigError(f"retrain.variants entry {variant!r} must be 'pea' or 'baseline'")
+        raise ConfigError(f"retrain.variants entry {variant!r} must be one of {', '.join(repr(v) for v in VARIANTS)}")
     base_law = spring_motor_law(cfg.control, "retraining")
     c = copy.deepcopy(cfg)
     r = cfg.retrain
@@ -55,21 +58,27 @@ def variant_config(cfg: DictConfig, variant: str, seed: int) -> DictConfig:
         c.env.commands.curriculum = True
         c.env.commands.max_lin_vel_x = float(r.max_lin_vel_x)
         c.train.max_iterations = int(r.max_iterations)
-    payload_recipe(c, cfg, bool(r.fine_tune), "retrain.fine_tune")
+        if variant == "baseline_levels":
+            c.env.domain_rand.added_mass_curriculum_mode = "per_robot"
+    levels = True if variant == "baseline_levels" else None
+    payload_recipe(c, cfg, bool(r.fine_tune), "retrain.fine_tune", mass_curriculum=levels)
     return c
 
 
-def payload_recipe(c: DictConfig, cfg: DictConfig, fine_tune: bool, switch: str) -> None:
+def payload_recipe(c: DictConfig, cfg: DictConfig, fine_tune: bool, switch: str,
+                   mass_curriculum: bool | None = None) -> None:
     """Added base mass up to ``retrain.design_mass`` (or the trained range's top, if heavier) with its
     curriculum, in place on the training configuration ``c``; with ``fine_tune``, start from the trained policy
-    (``train/``) with the per-robot levels spread over the whole range. ``switch`` names the option for errors."""
+    (``train/``) with the per-robot levels spread over the whole range. ``switch`` names the option for errors;
+    ``mass_curriculum`` overrides ``retrain.mass_curriculum`` (None: that key)."""
     r = cfg.retrain
+    curriculum = bool(r.mass_curriculum) if mass_curriculum is None else bool(mass_curriculum)
     with open_dict(c):
         dr = c.env.domain_rand
         # up to the design mass at least, and as far as the trained policy's own range (payload beyond it)
         top = max(float(r.design_mass), float(dr.added_mass_range[1]))
         dr.added_mass_range = [0.0, top]
-        dr.added_mass_curriculum = top > 0 and bool(r.mass_curriculum)
+        dr.added_mass_curriculum = top > 0 and curriculum
         if dr.added_mass_curriculum and dr.added_mass_curriculum_mode == "per_robot":
             dr.added_mass_below_fraction = float(r.mass_below_fraction)
             dr.added_mass_above_fraction = float(r.mass_above_fraction)

@@ -55,8 +55,9 @@ def _iterations(d: Path) -> list[int]:
 
 def test_a_first_round_that_meets_the_bound_is_the_only_one(make_cfg):
     init = _base_policy(make_cfg)
-    cfg = make_cfg(*_ROUNDS, *_SMALL_SELECTION, "selection.duration_s=0.3",
-                   "task.max_fall_rate=1.0")  # every fall rate meets it
+    # judged on standing with no bound on falls and none on drift: every robot that stays up passes
+    cfg = make_cfg(*_ROUNDS, *_SMALL_SELECTION, "selection.duration_s=0.3", "task.max_fall_rate=1.0",
+                   "rollout.selection_commands=[stand]", "task.stand_max_speed=100", "task.stand_max_yaw_rate=100")
     counted = Counted()
     chosen = mass_policy(cfg, 1.0, init, None, train=counted.train, meets=counted.meets)
     d = RunPaths.of(cfg).mass_policy(1.0)

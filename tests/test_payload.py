@@ -1,4 +1,5 @@
-"""Payload capacity: the definition on hand-built fall rates, the summary over seeds on hand-built sweeps, and the
+"""Payload capacity: the task definition and the falls-only one on hand-built grids, the summary over seeds on
+hand-built sweeps (PEA against each no-spring variant, the bootstrap and the probability of improvement), and the
 stage on a tiny configuration."""
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from legged_design.analysis.payload import (
     overall_capacity,
     payload_result,
     summary_lines,
+    task_capacity,
 )
 from legged_design.errors import ConfigError
 from legged_design.stages.payload import evaluate_payload
@@ -40,6 +42,28 @@ def test_capacity_is_the_mass_up_to_which_every_lighter_mass_passes():
 
 
 T1 = 12.706204736174698  # Student t, 97.5 % quantile, 1 degree of freedom (two seeds)
+TASK = {"max_fall_rate": 0.05, "walk_speed_tolerance": 0.5, "walk_min_speed": 0.1, "walk_max_lateral_speed": 0.15,
+        "walk_max_yaw_rate": 0.3, "turn_min_fraction": 0.5, "stand_max_speed": 0.1, "stand_max_yaw_rate": 0.2}
+
+
+def at(mass: float, fall: float = 0.0, vx: float = 0.0, yaw: float = 0.0, speed: float = 0.0) -> dict:
+    """A payload row: the task cell at one added mass."""
+    return {"added_mass": mass, "fall_rate": fall, "vx_mean": vx, "vy_mean": 0.0, "vy_abs_mean": 0.0,
+            "yaw_mean": yaw, "yaw_abs_mean": abs(yaw), "speed_abs_mean": speed}
+
+
+def test_the_task_capacity_stops_at_the_first_mass_where_the_command_is_not_done():
+    # standing: at 1 kg the robots drift at 0.3 m/s without falling; the falls-only capacity does not see it
+    stand = [at(0.0), at(0.5, speed=0.05), at(1.0, speed=0.3), at(1.5)]
+    assert task_capacity(stand, (0.0, 0.0, 0.0), TASK) == 0.5
+    assert capacity([r["added_mass"] for r in stand], [r["fall_rate"] for r in stand], 0.05) == 1.5
+    # walking 0.3 m/s: creeping at 0.02 m/s unloaded carries nothing, whatever the falls say
+    walk = [at(0.0, vx=0.02), at(0.5, vx=0.3)]
+    assert task_capacity(walk, (0.3, 0.0, 0.0), TASK) is None
+    assert task_capacity([at(0.0, vx=0.3), at(0.5, vx=0.2), at(1.0, vx=0.3, fall=0.1)], (0.3, 0.0, 0.0), TASK) == 0.5
+    # turning the wrong way at 0.5 kg caps the turn there; the grid is read in increasing mass
+    turn = [at(1.0, yaw=0.5), at(0.0, yaw=0.4), at(0.5, yaw=-0.3)]
+    assert task_capacity(turn, (0.0, 0.0, 0.5), TASK) == 0.0
 
 
 def test_a_grid_with_a_gap_is_capped_at_the_first_failure():
@@ -122,6 +146,46 @@ def test_the_payload_summary_lines():
     assert lines[2] == "[payload] PEA / baseline capacity: ratio 2.000, 95 % CI [nan, nan] (1 paired seeds, 1 excluded)"
     assert lines[3] == ("[payload] PEA - baseline capacity (a seed failing at 0 kg counted as 0 kg): +0.50 kg, "
                         "95 % CI [+0.50, +0.50], PEA ahead in 2 of 2 seeds, behind in 0")
+    # PEA 1.0 and 0.5 against 0.5 and 0 (the failure): above in 3 of 4 pairs, a tie in the fourth
+    assert lines[4] == ("[payload] PEA against baseline: P(PEA > baseline) 0.875; paired bootstrap (10000 resamples "
+                        "of 2 seed pairs): mean difference +0.500 kg, 95 % CI [+0.500, +0.500]")
+    assert len(lines) == 5
+
+
+def _falls_sweep(task: float | None, falls: float | None) -> dict:
+    """A sweep with the overall task and falls-only capacities (one command, stand)."""
+    command = {"curve": [{"added_mass": 0.0, "fall_rate": 0.0}], "capacity_kg": task,
+               "capacity_falls_only_kg": falls, "fall_rate_at_0kg": 0.0}
+    return {"commands": {"stand": command}, "capacity_kg": task, "capacity_falls_only_kg": falls}
+
+
+def test_the_result_compares_pea_with_each_no_spring_variant_beside_the_falls_only_capacities():
+    runs = {"pea_s0": _falls_sweep(1.0, 2.0), "pea_s1": _falls_sweep(1.5, 2.0),
+            "baseline_s0": _falls_sweep(0.5, 2.0), "baseline_s1": _falls_sweep(1.0, 1.5),
+            "baseline_levels_s0": _falls_sweep(1.5, 1.5), "baseline_levels_s1": _falls_sweep(1.5, 2.0)}
+    pc = OmegaConf.create({"commands": ["stand"], "required": ["stand"], "max_fall_rate": 0.05})
+    variants = ["pea", "baseline", "baseline_levels"]
+    result = payload_result(pc, runs, variants, [0, 1], 1.0, headline={"variant": "baseline_levels", "basis": "x"})
+    assert result["headline_baseline"] == {"variant": "baseline_levels", "basis": "x"}
+    assert set(result["versus"]) == {"baseline", "baseline_levels"}
+    pea = result["variants"]["pea"]
+    assert pea["capacity_falls_only_kg"]["per_seed"] == [2.0, 2.0]
+    assert pea["per_command"]["stand"]["capacity_falls_only_kg"]["mean"] == pytest.approx(2.0)
+    # against the headline (baseline_levels): PEA 1.0 and 1.5 against 1.5 and 1.5
+    assert result["pea_minus_baseline_kg"]["per_seed"] == pytest.approx([-0.5, 0.0])
+    assert result["probability_of_improvement"] == 0.25  # 1.0 below both, 1.5 ties both
+    assert result["bootstrap_ci95"]["difference_ci95"] == pytest.approx([-0.5, 0.0])
+    assert result["pea_minus_baseline_falls_only_kg"]["per_seed"] == pytest.approx([0.5, 0.0])
+    base = result["versus"]["baseline"]
+    assert base["probability_of_improvement"] == 0.875  # 1.0 ties 1.0; the rest above
+    assert base["bootstrap_ci95"]["difference_ci95"] == pytest.approx([0.5, 0.5])
+    assert base["pea_over_baseline"]["ratio"] == pytest.approx((2.0 * 1.5) ** 0.5)  # ratios 2 and 1.5
+    lines = summary_lines(result)
+    assert lines[0] == ("[payload] pea: capacity 1.25 ± 3.18 kg (per seed [1.0, 1.5]); falls only 2.00 ± 0.00 kg "
+                        "(per seed [2.0, 2.0])")
+    assert lines[3].startswith("[payload] PEA / baseline_levels capacity: ratio ")
+    assert [line.split(":")[0] for line in lines[5:]] == ["[payload] PEA against baseline",
+                                                         "[payload] PEA against baseline_levels"]
 
 
 def test_unknown_or_unswept_required_commands_are_refused():

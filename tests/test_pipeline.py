@@ -80,10 +80,14 @@ def _check_velocity(cfg, root: Path) -> None:
                 curve = sweep["curve"]
                 assert [c["vx_cmd"] for c in curve] == pytest.approx(commands)
                 assert all(_fraction_of(int(vc.num_envs), c["fall_rate"]) for c in curve)
-                passed = [c["vx_mean"] for c in curve if c["fall_rate"] <= bound and c["vx_mean"] is not None]
+                walked = [c["vx_mean"] for c in curve if c["vx_cmd"] > 0 and c["passes"]]
                 # measured means can overshoot the command, so the top command is no bound; the maximum is a
-                # mean the sweep measured on a command that passed, or 0 m/s when none did
-                assert best in passed if passed else best == 0.0, (variant, s, key, curve)
+                # mean the sweep measured on a command the task passed, or 0 m/s when the first one failed
+                assert best == 0.0 or best in walked, (variant, s, key, curve)
+                assert all(c["passes"] == (c["why_fails"] is None) for c in curve)
+                falls = [c["vx_mean"] for c in curve if c["fall_rate"] <= bound and c["vx_mean"] is not None]
+                only = sweep["max_velocity_falls_only"]  # the definition by falls alone, beside it
+                assert only in falls if falls else only == 0.0, (variant, s, key, curve)
 
 
 def _check_payload(cfg, root: Path) -> None:

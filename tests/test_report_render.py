@@ -180,3 +180,46 @@ def test_the_velocity_and_codesign_sections_show_their_files(tmp_path):
     assert "## 7. Method comparison (co-design)" in text and "+1.5 kg on the held-out seeds [100, 101]" in text
     assert "| replay | 2 | 0.5 | 2 | 1 | 0.25 | – | 20 | 9 |" in text
     assert "| closed_loop | 1.5 | 0.5 | 2 | 1.25 | 0.25 | 0.75 | 20 | 90 |" in text
+
+
+def test_the_sections_show_the_task_and_falls_only_figures_and_pea_against_each_no_spring_variant(tmp_path):
+    import json
+
+    run = tmp_path / "run"
+    (run / "eval").mkdir(parents=True)
+    boot = {"pairs": 2, "mean_difference": 0.3, "difference_ci95": [0.2, 0.4], "log_ratio_pairs": 2,
+            "ratio_ci95": [1.25, 1.5]}
+    versus = {"gain_percent": 40.0, "log_ratio_paired": {"ratio_ci95": [1.1, 1.7]}, "bootstrap_ci95": boot,
+              "probability_of_improvement": 1.0}
+    variant = {"max_velocity_mean": 0.75, "ci95": 0.1, "seeds": 2, "falls_only": {"max_velocity_mean": 1.0}}
+    (run / "eval" / "velocity.json").write_text(json.dumps({
+        "table": [{"added_mass": 0.0, "baseline": {**variant, "max_velocity_mean": 1.0},
+                   "baseline_levels": variant,
+                   "pea": {**variant, "max_velocity_mean": 1.05, "censored_by_curriculum_seeds": 1},
+                   "gain_percent": 40.0, "gain_percent_paired": {"mean": 41.0, "ci95": 3.0},
+                   "headline_baseline": "baseline_levels",
+                   "versus": {"baseline_levels": versus}}],
+        "headline_baseline": {"variant": "baseline_levels", "basis": "selection episodes"},
+        "protocol": {"v_max": 0.4}, "paper": {"baseline_m_s": 2.5, "pea_m_s": 3.5, "gain_percent": 40.0}}))
+    summary = {"mean": 1.0, "ci95": 0.5, "seeds": 2}
+    (run / "eval" / "payload.json").write_text(json.dumps({
+        "protocol": {"commands": ["stand"], "required": ["stand"], "max_fall_rate": 0.05, "num_envs": 20},
+        "design_mass": 1.5,
+        "variants": {"pea": {"capacity_kg": summary, "capacity_falls_only_kg": {"mean": 2.0},
+                             "per_command": {"stand": {"capacity_kg": summary,
+                                                       "capacity_falls_only_kg": {"mean": 2.5}}}}},
+        "versus": {"baseline": {"pea_minus_baseline_kg": {"mean": 0.5, "ci95": [0.25, 0.75]},
+                                "pea_over_baseline": {"ratio_ci95": [1.5, 2.5]}, "bootstrap_ci95": boot,
+                                "probability_of_improvement": 0.875}},
+        "headline_baseline": {"variant": "baseline", "basis": "default: baseline when present"}}))
+    text = _render(run)
+    assert "| mass [kg] | baseline [m/s] | ± 95 % | seeds | baseline_levels [m/s] | ± 95 % | seeds | PEA [m/s] |" \
+        in text
+    assert "| 0 | 1 | 0.75 | 1.05 | 1 | 1 | 1 |" in text  # task: baseline, levels, PEA; falls only: 1, 1, 1
+    assert ("| 0 | baseline_levels | gain 40.0 %, ratio [1.1, 1.7] | 0.3 | [0.2, 0.4] | [1.25, 1.5] | 1 |"
+            in text)
+    assert "Headline comparison (the figures above) against baseline_levels: selection episodes." in text
+    assert "1 policy sweeps reached their maximum at a command above the top" in text
+    assert "| pea | 1 | 0.5 | 2 | 2 | 1 | 2.5 |" in text  # capacity, falls only, per command and its falls only
+    assert "| overall | baseline | +0.50 kg [0.25, 0.75], ratio [1.5, 2.5] | 0.3 | [0.2, 0.4] | [1.25, 1.5] | 0.875 |" \
+        in text

@@ -103,8 +103,32 @@ def test_retrain_variants_change_only_the_spring_the_seed_and_the_recipe(make_cf
     np.testing.assert_allclose(pea.spring_stiffness[0].numpy(), [0.3, 1.2, 1.8, 0.3, 1.2, 1.8], rtol=1e-6)
     np.testing.assert_allclose(pea.spring_rest_angle[0].numpy(), [0.1, 0.7, -1.4, -0.1, 0.7, -1.4], rtol=1e-6)
     assert (base.spring_stiffness == 0).all()
-    with pytest.raises(ValueError, match="must be 'pea' or 'baseline'"):
+    with pytest.raises(ValueError, match="must be one of 'pea', 'baseline', 'baseline_levels'"):
         variant_config(cfg, "springy", 0)
+
+
+def test_the_baseline_on_levels_is_the_baseline_with_per_robot_payload_levels(make_cfg, tmp_path):
+    """``baseline_levels``: no spring, the payload curriculum on per-robot levels whatever ``retrain.mass_curriculum``
+    and the configured mode say, with the retraining's share of episodes below the band; nothing else differs from
+    ``baseline``."""
+    from legged_design.paths import RunPaths
+
+    path = write_theta(tmp_path)
+    cfg = make_cfg(f"retrain.theta_file={path}", "retrain.design_mass=1.5", "retrain.fine_tune=false",
+                   "retrain.mass_below_fraction=0.4", "env.domain_rand.added_mass_range=[0,0]",
+                   "env.domain_rand.added_mass_curriculum_mode=global")
+    assert cfg.retrain.mass_curriculum is False and "baseline_levels" not in cfg.retrain.variants  # not by default
+    base, levels = _leaves(variant_config(cfg, "baseline", 0)), _leaves(variant_config(cfg, "baseline_levels", 0))
+    assert {k: v for k, v in levels.items() if v != base[k]} == {
+        "env.domain_rand.added_mass_curriculum": True, "env.domain_rand.added_mass_curriculum_mode": "per_robot",
+        "env.domain_rand.added_mass_below_fraction": 0.4}
+    assert levels["control.type"] == "P" and levels["env.domain_rand.added_mass_range"] == [0.0, 1.5]
+    env = LeggedEnv(variant_config(make_cfg(f"retrain.theta_file={path}", "retrain.design_mass=1.5",
+                                            "retrain.fine_tune=false", "env.num_envs=4"), "baseline_levels", 0))
+    assert env.mass_levels is not None and not env.law.uses_spring
+    # the evaluation stages find its runs beside the others
+    two = make_cfg("retrain.variants=[pea,baseline_levels]", "retrain.seeds=[0]")
+    assert [name for name, _ in RunPaths.of(two).retrain_runs(two.retrain)] == ["pea_s0", "baseline_levels_s0"]
 
 
 def test_retrain_without_the_mass_curriculum_draws_every_payload_uniformly(make_cfg, tmp_path):

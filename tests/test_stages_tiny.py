@@ -17,6 +17,7 @@ import math
 import os
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 from conftest import compose_config
@@ -88,6 +89,17 @@ def _finite(x: float | None) -> bool:
     return x is not None and math.isfinite(x)
 
 
+def _rerun_reuses(capsys, call, cache: Path, runs: int) -> Any:
+    """``call()`` again: it reuses every policy's kept sweep (one ``reusing`` line each) and leaves ``cache``
+    untouched; its result."""
+    stamp = cache.stat().st_mtime_ns
+    capsys.readouterr()
+    again = call()
+    assert capsys.readouterr().out.count(f"reusing {cache.name}") == runs
+    assert cache.stat().st_mtime_ns == stamp
+    return again
+
+
 def test_the_shared_run_has_what_the_evaluations_read(tiny_run):
     cfg = tiny_run()
     root = Path(cfg.run_dir)
@@ -122,9 +134,13 @@ def test_payload_capacities_lie_on_the_mass_grid_and_a_rerun_reuses_each_sweep(t
             assert all(_is_fraction_of(robots, r["fall_rate"]) for r in curve), curve
             assert v["per_command"][name]["capacity_kg"]["per_seed"] == [cap]
             # None: the policy fails unloaded already; otherwise a grid mass below which every mass passes
-            assert (cap is None) == (curve[0]["fall_rate"] > bound), (name, curve)
+            assert (cap is None) == (not curve[0]["passes"]), (name, curve)
             if cap is not None:
-                assert cap in grid and all(r["fall_rate"] <= bound for r in curve if r["added_mass"] <= cap)
+                assert cap in grid and all(r["passes"] and r["fall_rate"] <= bound
+                                           for r in curve if r["added_mass"] <= cap)
+            falls = command["capacity_falls_only_kg"]  # the bound of falls alone: never below the task's
+            assert (falls is None) == (curve[0]["fall_rate"] > bound), (name, curve)
+            assert cap is None or (falls is not None and cap <= falls)
         required = [run["commands"][c]["capacity_kg"] for c in cfg.payload.required]
         if run["capacity_kg"] is None:
             assert None in required
@@ -136,25 +152,32 @@ def test_payload_capacities_lie_on_the_mass_grid_and_a_rerun_reuses_each_sweep(t
     # a second call reuses both policies' sweeps (same checkpoint, same protocol)
     cache = root / "retrain" / "pea_s0" / "payload_sweep.json"
     stamp = cache.stat().st_mtime_ns
-    capsys.readouterr()
-    again = evaluate_payload(cfg)
-    assert capsys.readouterr().out.count("reusing payload_sweep.json") == len(RUNS)
-    assert cache.stat().st_mtime_ns == stamp and again["runs"] == result["runs"]
+    again = _rerun_reuses(capsys, lambda: evaluate_payload(cfg), cache, len(RUNS))
+    assert again["runs"] == result["runs"]
 
     # a fall bound every pair meets (1.0) on a grid up to +3 kg, where a policy without a spring falls (the robot
-    # weighs 1.34 kg): every capacity is the grid's top, and the bound is what decided it; measured again
+    # weighs 1.34 kg): every falls-only capacity is the grid's top, and the bound is what decided it; the task
+    # capacity asks more of the robots that stay up, so it is no larger; measured again
     lenient = tiny_run(*fall_bound_overrides(cfg, "payload", 1.0), "payload.max_mass=3.0", "payload.mass_step=1.5")
     relaxed = evaluate_payload(lenient)
     assert cache.stat().st_mtime_ns != stamp
     rates = []
     for run in relaxed["runs"].values():
-        assert run["capacity_kg"] == 3.0
+        assert run["capacity_falls_only_kg"] == 3.0
+        assert run["capacity_kg"] is None or run["capacity_kg"] in (0.0, 1.5, 3.0)
         for command in run["commands"].values():
             assert [r["added_mass"] for r in command["curve"]] == [0.0, 1.5, 3.0]
-            assert command["capacity_kg"] == 3.0
+            assert command["capacity_falls_only_kg"] == 3.0
+            ok, cap = [r["passes"] for r in command["curve"]], command["capacity_kg"]
+            if cap is None:  # fails unloaded
+                assert not ok[0]
+            else:  # every mass up to the capacity passes, the next heavier one (if any) does not
+                k = [0.0, 1.5, 3.0].index(cap)
+                assert all(ok[:k + 1]) and (k == 2 or not ok[k + 1])
+            assert all(r["passes"] == (r["why_fails"] is None) for r in command["curve"])
             rates += [r["fall_rate"] for r in command["curve"]]
     assert max(rates) > bound  # at the default bound some capacity would have been lower
-    assert relaxed["variants"]["baseline"]["capacity_kg"]["per_seed"] == [3.0]
+    assert relaxed["variants"]["baseline"]["capacity_falls_only_kg"]["per_seed"] == [3.0]
 
 
 def test_cot_has_a_cell_per_velocity_and_mass_in_the_physical_range_and_a_rerun_reuses_each_sweep(tiny_run, capsys):
@@ -202,10 +225,7 @@ def test_cot_has_a_cell_per_velocity_and_mass_in_the_physical_range_and_a_rerun_
 
     cache = root / "retrain" / "baseline_s0" / "cot_sweep.json"
     stamp = cache.stat().st_mtime_ns
-    capsys.readouterr()
-    again = evaluate_cot(cfg)
-    assert capsys.readouterr().out.count("reusing cot_sweep.json") == len(RUNS)
-    assert cache.stat().st_mtime_ns == stamp
+    again = _rerun_reuses(capsys, lambda: evaluate_cot(cfg), cache, len(RUNS))
     assert json.dumps(again["runs"], sort_keys=True) == json.dumps(result["runs"], sort_keys=True)  # NaN as NaN
     # another velocity grid is a new protocol: swept again, one row per mass
     one = evaluate_cot(tiny_run("cot.velocities=[0.3]"))

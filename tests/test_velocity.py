@@ -1,5 +1,6 @@
-"""The maximum forward velocity: the definition on hand-built curves, the table over seeds on hand-made per-seed
-maxima, the printed lines, the figure's fall bound and the per-policy cache."""
+"""The maximum forward velocity: the task definition and the falls-only one on hand-built curves, the table over
+seeds on hand-made per-seed maxima (PEA against each no-spring variant, the bootstrap and the probability of
+improvement), the printed lines, the figure's fall bound and the per-policy cache."""
 
 from __future__ import annotations
 
@@ -10,10 +11,18 @@ import pytest
 from omegaconf import OmegaConf
 
 from legged_design.analysis import velocity
-from legged_design.analysis.velocity import max_velocity, summary_lines, velocity_commands, velocity_table
+from legged_design.analysis.velocity import (
+    max_velocity,
+    max_velocity_falls_only,
+    summary_lines,
+    velocity_commands,
+    velocity_table,
+)
 
 T1 = 12.706204736174698  # Student t, 97.5 % quantile, 1 degree of freedom (two seeds)
-BOUND = 0.1  # the fall bound of these tests (the configuration's comes from cfg.velocity.max_fall_rate)
+BOUND = 0.1  # the fall bound of these tests (the configuration's comes from task.max_fall_rate)
+TASK = {"max_fall_rate": BOUND, "walk_speed_tolerance": 0.5, "walk_min_speed": 0.1, "walk_max_lateral_speed": 0.15,
+        "walk_max_yaw_rate": 0.3, "turn_min_fraction": 0.5, "stand_max_speed": 0.1, "stand_max_yaw_rate": 0.2}
 nan = float("nan")
 
 
@@ -21,31 +30,74 @@ def row(cmd: float, vx: float | None, fall: float, binding: float | None = None)
     return {"vx_cmd": cmd, "vx_mean": vx, "fall_rate": fall, "motor_envelope_binding_fraction": binding}
 
 
-def test_a_slow_command_that_fails_does_not_stop_a_faster_one_that_passes():
+def test_falls_only_a_slow_command_that_fails_does_not_stop_a_faster_one_that_passes():
     curve = [row(0.2, 0.18, 0.5), row(0.4, 0.37, 0.0, 0.25), row(0.6, 0.52, 0.3)]
-    assert max_velocity(curve, BOUND) == {"max_velocity": 0.37, "censored_by_v_max": False,
+    assert max_velocity_falls_only(curve, BOUND) == {"max_velocity": 0.37, "censored_by_v_max": False,
                                           "envelope_binding_at_max": 0.25}
     # a failure between two passes: the faster pass counts, and it is the top command (censored)
     curve = [row(0.2, 0.19, 0.0), row(0.4, 0.38, 0.5), row(0.6, 0.55, 0.0, 0.5)]
-    assert max_velocity(curve, BOUND) == {"max_velocity": 0.55, "censored_by_v_max": True,
+    assert max_velocity_falls_only(curve, BOUND) == {"max_velocity": 0.55, "censored_by_v_max": True,
                                           "envelope_binding_at_max": 0.5}
 
 
-def test_the_maximum_is_the_highest_measured_mean_not_the_highest_command():
+def test_falls_only_the_maximum_is_the_highest_measured_mean_not_the_highest_command():
     # the top command walks (at the bound exactly: qualifies) but slower than the one below it
     curve = [row(0.4, 0.41, 0.0, 0.125), row(0.6, 0.35, BOUND, 0.75)]
-    best = max_velocity(curve, BOUND)
+    best = max_velocity_falls_only(curve, BOUND)
     assert best["max_velocity"] == 0.41 and best["envelope_binding_at_max"] == 0.125
     assert best["censored_by_v_max"] is True  # the top command qualifies: a faster sweep might find more
 
 
-def test_no_finite_mean_or_no_qualifying_command_gives_zero_and_no_binding():
-    assert max_velocity([row(0.2, nan, 0.0), row(0.4, None, 0.0)], BOUND) == {
+def test_falls_only_no_finite_mean_or_no_qualifying_command_gives_zero_and_no_binding():
+    assert max_velocity_falls_only([row(0.2, nan, 0.0), row(0.4, None, 0.0)], BOUND) == {
         "max_velocity": 0.0, "censored_by_v_max": False, "envelope_binding_at_max": None}
-    assert max_velocity([row(0.2, 0.2, 0.5), row(0.4, 0.4, 1.0)], BOUND)["max_velocity"] == 0.0
+    assert max_velocity_falls_only([row(0.2, 0.2, 0.5), row(0.4, 0.4, 1.0)], BOUND)["max_velocity"] == 0.0
     # the top command has no finite mean: not censored, the slower one is the maximum
-    best = max_velocity([row(0.2, 0.21, 0.0), row(0.4, nan, 0.0)], BOUND)
+    best = max_velocity_falls_only([row(0.2, 0.21, 0.0), row(0.4, nan, 0.0)], BOUND)
     assert best["max_velocity"] == 0.21 and best["censored_by_v_max"] is False
+
+
+def walked(cmd: float, vx: float | None, fall: float = 0.0, vy_abs: float = 0.0, yaw_abs: float = 0.0,
+           binding: float | None = None) -> dict:
+    """A velocity-curve row: a task cell at forward command ``cmd``."""
+    return {"vx_cmd": cmd, "fall_rate": fall, "vx_mean": vx, "vy_mean": 0.0, "vy_abs_mean": vy_abs, "yaw_mean": 0.0,
+            "yaw_abs_mean": yaw_abs, "speed_abs_mean": vx, "motor_envelope_binding_fraction": binding}
+
+
+def test_the_maximum_is_the_speed_at_the_last_command_up_to_which_every_faster_one_is_walked():
+    # the stand row (command 0) is not part of it; 0.6 m/s is walked too slowly (0.25 < 0.3): the run stops there,
+    # although 0.8 m/s is walked again; the falls-only maximum takes the fastest row within the bound of falls
+    curve = [walked(0.0, 0.3), walked(0.2, 0.19), walked(0.4, 0.37, binding=0.25), walked(0.6, 0.25),
+             walked(0.8, 0.7)]
+    best = max_velocity(curve, TASK, curriculum_top=1.0)
+    assert best == {"max_velocity": 0.37, "max_velocity_command": 0.4, "censored_by_v_max": False,
+                    "censored_by_curriculum": False, "envelope_binding_at_max": 0.25,
+                    "first_failure": {"vx_cmd": 0.6, "why_fails": "forward speed 0.250 m/s outside 0.6 m/s ± 50 %"},
+                    "max_velocity_falls_only": 0.7, "censored_by_v_max_falls_only": True}
+
+
+def test_a_command_that_falls_or_drifts_ends_the_run_of_walked_commands():
+    curve = [walked(0.2, 0.2), walked(0.4, 0.4, fall=0.2), walked(0.6, 0.6)]
+    assert max_velocity(curve, TASK)["max_velocity"] == 0.2
+    curve = [walked(0.2, 0.2), walked(0.4, 0.4, vy_abs=0.3), walked(0.6, 0.6)]
+    assert max_velocity(curve, TASK)["first_failure"] == {"vx_cmd": 0.4,
+                                                         "why_fails": "lateral speed 0.300 m/s above 0.15 m/s"}
+
+
+def test_a_policy_that_does_not_walk_the_first_positive_command_has_zero_and_no_command():
+    best = max_velocity([walked(0.0, 0.0), walked(0.2, 0.02), walked(0.4, 0.4)], TASK, curriculum_top=0.8)
+    assert best["max_velocity"] == 0.0 and best["max_velocity_command"] is None
+    assert best["censored_by_v_max"] is False and best["censored_by_curriculum"] is False
+    assert best["first_failure"]["vx_cmd"] == 0.2 and best["max_velocity_falls_only"] == 0.4
+
+
+def test_the_maximum_is_censored_by_the_sweep_top_and_by_the_curriculum_range():
+    curve = [walked(0.2, 0.2), walked(0.4, 0.41)]
+    best = max_velocity(curve, TASK, curriculum_top=0.3)
+    assert best["max_velocity"] == 0.41 and best["censored_by_v_max"] is True and best["first_failure"] is None
+    assert best["censored_by_curriculum"] is True  # 0.4 m/s lies above the 0.3 m/s the curriculum reached
+    assert max_velocity(curve, TASK, curriculum_top=0.4)["censored_by_curriculum"] is False  # at its top: inside
+    assert max_velocity(curve, TASK)["censored_by_curriculum"] is None  # no curriculum.json: unknown
 
 
 def test_the_commands_run_from_v_min_to_v_max_inclusive():
@@ -122,10 +174,63 @@ def test_the_summary_lines():
     assert lines[1].endswith("(Student t on the log ratio, 2 pairs, 0 excluded)")
     assert lines[2] == "[velocity] +0 kg, baseline with the motor envelope off: 1.100 ± 0.000 m/s"
     assert lines[3] == "[velocity] +0 kg, pea with the motor envelope off: 1.150 ± 1.906 m/s"
-    # one pair only: no paired line
-    assert lines[4] == "[velocity] +1 kg: baseline: 0.250 ± 3.177 m/s, pea: 0.450 ± 5.718 m/s, gain +80.0 %"
-    assert lines[5] == "[velocity] +2 kg: baseline: 0.000 ± 0.000 m/s, pea: 0.150 ± 1.906 m/s"  # no gain
-    assert len(lines) == 6
+    # differences 0.2 and -0.1: the resampled means are -0.1, 0.05 and 0.2 (a quarter, a half, a quarter)
+    assert lines[4] == ("[velocity] +0 kg, PEA against baseline: P(PEA > baseline) 0.500; paired bootstrap (10000 "
+                        "resamples of 2 seed pairs): mean difference +0.050 m/s, 95 % CI [-0.100, +0.200]; ratio 95 % "
+                        "CI [0.900, 1.200]")
+    # one pair only: no paired line; PEA 0.9 and 0 against 0.5 and 0: 0.9 above both, 0 below 0.5, a tie at 0
+    assert lines[5] == "[velocity] +1 kg: baseline: 0.250 ± 3.177 m/s, pea: 0.450 ± 5.718 m/s, gain +80.0 %"
+    assert lines[6] == ("[velocity] +1 kg, PEA against baseline: P(PEA > baseline) 0.625; paired bootstrap (10000 "
+                        "resamples of 2 seed pairs): mean difference +0.200 m/s, 95 % CI [+0.000, +0.400]")
+    assert lines[7] == "[velocity] +2 kg: baseline: 0.000 ± 0.000 m/s, pea: 0.150 ± 1.906 m/s"  # no gain
+    assert lines[8].startswith("[velocity] +2 kg, PEA against baseline: P(PEA > baseline) 0.750;")
+    assert len(lines) == 9
+
+
+def _runs_three() -> dict:
+    """PEA, baseline and baseline_levels at 0 kg, with the falls-only maxima and the curriculum flags."""
+    def sweep(task: float, falls: float, beyond: bool = False) -> dict:
+        return {"masses": {"0.0": {"max_velocity": task, "censored_by_v_max": False, "censored_by_curriculum": beyond,
+                                   "max_velocity_falls_only": falls}}}
+
+    return {"pea_s0": sweep(1.2, 1.4, beyond=True), "pea_s1": sweep(0.9, 1.0),
+            "baseline_s0": sweep(1.0, 1.2), "baseline_s1": sweep(1.0, 1.0),
+            "baseline_levels_s0": sweep(0.8, 0.8), "baseline_levels_s1": sweep(0.7, 1.2)}
+
+
+def test_pea_is_compared_with_every_no_spring_variant_and_the_headline_one_fills_the_rows_own_keys():
+    variants = ["pea", "baseline", "baseline_levels"]
+    (row,) = velocity_table(_runs_three(), variants, [0, 1], [0.0])
+    assert row["headline_baseline"] == "baseline" and set(row["versus"]) == {"baseline", "baseline_levels"}
+    assert row["gain_percent"] == pytest.approx(5.0)  # 1.05 against the baseline's 1.0
+    assert row["pea"]["falls_only"] == {"max_velocity_mean": pytest.approx(1.2), "ci95": pytest.approx(T1 * 0.2),
+                                        "per_seed": [1.4, 1.0]}
+    assert row["pea"]["censored_by_curriculum_seeds"] == 1 and row["baseline"]["censored_by_curriculum_seeds"] == 0
+    levels = row["versus"]["baseline_levels"]
+    assert levels["gain_percent"] == pytest.approx(40.0)  # 1.05 against 0.75
+    assert levels["gain_percent_falls_only"] == pytest.approx(20.0)  # 1.2 against 1.0
+    # every PEA seed above every baseline_levels seed: P = 1; differences 0.4 and 0.2: a bootstrap interval above 0
+    assert levels["probability_of_improvement"] == 1.0
+    b = levels["bootstrap_ci95"]
+    assert b["pairs"] == 2 and b["resamples"] == 10000 and b["mean_difference"] == pytest.approx(0.3)
+    assert b["difference_ci95"] == pytest.approx([0.2, 0.4])
+    assert b["ratio_ci95"] == pytest.approx([0.9 / 0.7, 1.2 / 0.8])
+    assert row["versus"]["baseline"]["probability_of_improvement"] == 0.5  # 1.2 above both, 0.9 below both
+    # the headline chosen elsewhere (on the selection episodes) fills the row's own keys
+    (chosen,) = velocity_table(_runs_three(), variants, [0, 1], [0.0], headline="baseline_levels")
+    assert chosen["headline_baseline"] == "baseline_levels" and chosen["gain_percent"] == pytest.approx(40.0)
+    assert chosen["bootstrap_ci95"] == levels["bootstrap_ci95"]
+    # a headline not among the variants falls back to the baseline
+    (other,) = velocity_table(_runs_three(), ["pea", "baseline"], [0, 1], [0.0], headline="baseline_levels")
+    assert other["headline_baseline"] == "baseline" and set(other["versus"]) == {"baseline"}
+
+
+def test_the_bootstrap_settings_come_from_the_stats_node():
+    from legged_design.config.evaluation import StatsConfig
+
+    (row,) = velocity_table(_runs_three(), ["pea", "baseline"], [0, 1], [0.0],
+                            stats=StatsConfig(bootstrap_resamples=50, bootstrap_seed=7))
+    assert row["bootstrap_ci95"]["resamples"] == 50 and row["bootstrap_ci95"]["seed"] == 7
 
 
 def test_the_figure_leaves_out_commands_above_the_given_fall_bound(tmp_path, monkeypatch):

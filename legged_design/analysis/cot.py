@@ -1,13 +1,17 @@
-"""Cost of transport of a policy over forward velocities and added masses, and PEA against baseline over seeds.
+"""Cost of transport of a policy over forward velocities and added masses, and PEA against the no-spring variants
+over seeds.
 
 For one policy all (velocity, mass) pairs of ``cot`` run in one batch of ``num_envs`` robots each
 (:func:`cot_sweep`). Motor work is integrated exactly at the physics rate (:mod:`legged_design.analysis.energy`):
 COT = W/(m g Δx) (Eq. 11), positive COT = W⁺/(m g Δx) (Eq. 12) and the electrical COT with Joule losses,
 m = robot + added mass, Δx = the distance walked forward (body-frame v_x integrated over the window). Robots that
-fell are excluded. Over seeds (:func:`seed_cell`), a seed counts at a pair only where at most ``cot.max_fall_rate``
-of its robots fell, and a variant has a COT at a pair where at least half of its seeds do. The turning point
-(:func:`turning_point`) is the lowest mass from which the PEA policy's COT stays below the baseline's (the paper:
-1 kg for COT, 2 kg for positive COT).
+fell are excluded. Over seeds (:func:`seed_cell`), a seed counts at a pair only where it does the walking task there
+(:mod:`legged_design.analysis.task`: at most ``task.max_fall_rate`` of its robots fell, and the others walked at the
+commanded speed, straight): a COT of a robot that stands, creeps or turns is not the cost of walking at that speed.
+A variant has a COT at a pair where at least half of its seeds do. The turning point (:func:`turning_point`) is
+the lowest mass from which the PEA policy's COT stays below the no-spring variant's (the paper: 1 kg for COT, 2 kg
+for positive COT), against each no-spring variant present (``turning_points_versus``) and the headline one
+(``turning_points``).
 """
 
 from __future__ import annotations
@@ -20,10 +24,12 @@ import numpy as np
 
 from legged_design.analysis.closed_loop import load_train_config
 from legged_design.analysis.energy import EnergyMeter, cost_of_transport
-from legged_design.analysis.evaluation import run_policy
+from legged_design.analysis.evaluation import run_policy, tracking_summary
 from legged_design.analysis.policy_sweep import batched_policy, policy_checkpoint, set_torch_threads
 from legged_design.analysis.stats import mean_ci95
 from legged_design.analysis.sweep_cache import cached_sweep
+from legged_design.analysis.task import TASK_CELL_KEYS, task_cell, task_passes
+from legged_design.analysis.variants import headline_record, no_spring_present, variant_of
 
 PAPER_TURNING_POINTS = {"cot_kg": 1.0, "positive_cot_kg": 2.0}
 METRICS = ("cot", "positive_cot", "electrical_cot")
@@ -31,15 +37,17 @@ METRICS = ("cot", "positive_cot", "electrical_cot")
 #: Per-policy cache file, in the policy's run directory.
 CACHE_FILE = "cot_sweep.json"
 #: ``cot`` keys that only the summary over seeds reads: changing them reuses the per-policy sweeps.
-SUMMARY_ONLY = ("max_fall_rate",)
+SUMMARY_ONLY = ("max_fall_rate", "task")
 
 
 def cot_sweep(train_dir: Path, cc: Any, torch_threads: int = 0) -> dict[str, Any]:
-    """COT of the policy trained in ``train_dir`` at every (velocity, mass) pair of ``cc``: rows with the fall
-    rate, the mean v_x and each metric's mean ± 95 % CI over the robots that did not fall. Kept in
+    """COT of the policy trained in ``train_dir`` at every (velocity, mass) pair of ``cc``: rows with the task cell
+    (:func:`~legged_design.analysis.task.task_cell`: fall rate, mean v_x, lateral and yaw means) and each metric's
+    mean ± 95 % CI over the robots that did not fall. Kept in
     ``<train_dir>/cot_sweep.json`` and reused while the checkpoint and ``cc`` (less :data:`SUMMARY_ONLY`) match."""
     checkpoint = policy_checkpoint(train_dir)
-    protocol = {k: cc[k] for k in cc if k not in SUMMARY_ONLY}
+    # the fields every row records are part of the key: a sweep kept without one the task reads is measured again
+    protocol = {**{k: cc[k] for k in cc if k not in SUMMARY_ONLY}, "row_fields": list(TASK_CELL_KEYS)}
     return cached_sweep(train_dir, checkpoint, protocol, CACHE_FILE,
                         lambda: measure_cot(train_dir, checkpoint, cc, torch_threads))
 
@@ -70,7 +78,8 @@ def measure_cot(train_dir: Path, checkpoint: Path, cc: Any, torch_threads: int =
     for i, (v, m) in enumerate(pairs):
         sel = slice(i * n, (i + 1) * n)
         ok = ~run.fell[sel]
-        row: dict[str, Any] = {"velocity": v, "added_mass": m, "fall_rate": float(run.fell[sel].mean()),
+        cell = task_cell(tracking_summary(run.subset(np.arange(i * n, (i + 1) * n)), env.torque_limit))
+        row: dict[str, Any] = {"velocity": v, "added_mass": m, **cell, "fall_rate": float(run.fell[sel].mean()),
                                "vx_mean": float(np.mean(distance[sel][ok]) / cc.duration_s) if ok.any() else None}
         for key, x in values.items():
             mean, ci, count = mean_ci95(x[sel][ok])
@@ -79,11 +88,16 @@ def measure_cot(train_dir: Path, checkpoint: Path, cc: Any, torch_threads: int =
     return {"checkpoint": str(checkpoint), "rows": rows}
 
 
-def seed_cell(cells: Sequence[dict[str, Any]], metric: str, max_fall_rate: float) -> dict[str, Any]:
+def walks(cell: dict[str, Any], task: Any) -> bool:
+    """Whether a seed's row (of :func:`cot_sweep`) does the walking task at its velocity."""
+    return task_passes(cell, (float(cell["velocity"]), 0.0, 0.0), task)
+
+
+def seed_cell(cells: Sequence[dict[str, Any]], metric: str, task: Any) -> dict[str, Any]:
     """One variant's ``metric`` at one (velocity, mass) pair from its seeds' ``cells`` (rows of :func:`cot_sweep`):
-    mean and 95 % CI over the seeds that walk there (at most ``max_fall_rate`` falls), or NaN when fewer than half
-    of the seeds walk. With one walking seed the CI is its robots'."""
-    walking = [c for c in cells if c["fall_rate"] <= max_fall_rate and c[metric]["mean"] is not None
+    mean and 95 % CI over the seeds that walk there (:func:`walks` under ``task``) with a finite value, or NaN
+    when fewer than half of the seeds do. With one walking seed the CI is its robots'."""
+    walking = [c for c in cells if walks(c, task) and c[metric]["mean"] is not None
                and np.isfinite(c[metric]["mean"])]
     if not walking or 2 * len(walking) < len(cells):
         return {"mean": float("nan"), "ci95": float("nan"), "seeds_walking": len(walking), "seeds": len(cells)}
@@ -109,12 +123,12 @@ def turning_point(masses: Sequence[float], pea: Sequence[float], baseline: Seque
 
 
 def cot_summary(runs: dict[str, dict[str, Any]], variants: Sequence[str], velocities: Sequence[float],
-                masses: Sequence[float], max_fall_rate: float) -> dict[str, Any]:
+                masses: Sequence[float], task: Any) -> dict[str, Any]:
     """``{variant: {metric: {str(velocity): [cell per mass]}}}``: the :func:`seed_cell` of each variant's runs
-    (named ``<variant>_<...>``) at every pair, each cell with its ``mass``."""
+    (named ``<variant>_s<seed>``) at every pair under ``task``, each cell with its ``mass``."""
     summary: dict[str, Any] = {}
     for variant in variants:
-        seeds = [r for name, r in runs.items() if name.startswith(variant + "_")]
+        seeds = [r for name, r in runs.items() if variant_of(name) == variant]
         for metric in METRICS:
             grid = {}
             for v in velocities:
@@ -122,43 +136,60 @@ def cot_summary(runs: dict[str, dict[str, Any]], variants: Sequence[str], veloci
                 for m in masses:
                     cells = [next(row for row in r["rows"] if row["velocity"] == float(v)
                                   and row["added_mass"] == float(m)) for r in seeds]
-                    per_mass.append({"mass": float(m), **seed_cell(cells, metric, float(max_fall_rate))})
+                    per_mass.append({"mass": float(m), **seed_cell(cells, metric, task)})
                 grid[str(float(v))] = per_mass
             summary.setdefault(variant, {})[metric] = grid
     return summary
 
 
-def turning_points(summary: dict[str, Any]) -> dict[str, dict[str, float | None]]:
-    """``{metric: {velocity: turning point}}`` of PEA against the baseline (empty without both)."""
-    if "pea" not in summary or "baseline" not in summary:
+def turning_points(summary: dict[str, Any], baseline: str = "baseline") -> dict[str, dict[str, float | None]]:
+    """``{metric: {velocity: turning point}}`` of PEA against the no-spring variant ``baseline`` (empty without
+    both)."""
+    if "pea" not in summary or baseline not in summary:
         return {}
-    pea, base = summary["pea"], summary["baseline"]
+    pea, base = summary["pea"], summary[baseline]
     return {metric: {v: turning_point([c["mass"] for c in pea[metric][v]], [c["mean"] for c in pea[metric][v]],
                                       [c["mean"] for c in base[metric][v]])
                      for v in pea[metric]}
             for metric in METRICS}
 
 
-def cot_result(cc: Any, runs: dict[str, dict[str, Any]], variants: Sequence[str]) -> dict[str, Any]:
-    """What ``eval/cot.json`` holds (less the figure): protocol, summary over seeds, turning points, per-policy
-    sweeps and the paper's turning points."""
-    summary = cot_summary(runs, variants, list(cc.velocities), list(cc.masses), float(cc.max_fall_rate))
-    return {"protocol": {k: cc[k] for k in cc}, "summary": summary, "turning_points": turning_points(summary),
-            "runs": runs, "paper_turning_points": PAPER_TURNING_POINTS}
+def cot_result(cc: Any, runs: dict[str, dict[str, Any]], variants: Sequence[str],
+               headline: dict[str, Any] | None = None) -> dict[str, Any]:
+    """What ``eval/cot.json`` holds (less the figure): protocol, summary over seeds, turning points against the
+    headline no-spring variant (``headline``, of :func:`~legged_design.analysis.selection.headline_no_spring`;
+    None: the default choice), per-policy sweeps, the paper's turning points, and the turning points against each
+    no-spring variant present (``turning_points_versus``)."""
+    summary = cot_summary(runs, variants, list(cc.velocities), list(cc.masses), cc.task)
+    record = headline_record(variants, headline)
+    result = {"protocol": {k: cc[k] for k in cc}, "summary": summary,
+              "turning_points": turning_points(summary, record["variant"]) if record else {}, "runs": runs,
+              "paper_turning_points": PAPER_TURNING_POINTS}
+    if record is not None:
+        result["headline_baseline"] = record
+        result["turning_points_versus"] = {b: turning_points(summary, b) for b in no_spring_present(variants)}
+    return result
 
 
 def summary_lines(result: dict[str, Any]) -> list[str]:
-    """The line the stage prints."""
-    return [f"[cot] turning points (mass from which PEA stays below baseline): {result['turning_points']}"]
+    """The lines the stage prints: the turning points against the headline no-spring variant, then against each
+    other one present."""
+    head = result.get("headline_baseline", {}).get("variant", "baseline")
+    lines = [f"[cot] turning points (mass from which PEA stays below {head}): {result['turning_points']}"]
+    for other, tps in result.get("turning_points_versus", {}).items():
+        if other != head:
+            lines.append(f"[cot] turning points (mass from which PEA stays below {other}): {tps}")
+    return lines
 
 
 def plot_cot(summary: dict[str, Any], path: Path, max_fall_rate: float) -> Path:
-    """COT metrics against added mass: PEA in greens (solid), baseline in greys (dashed), darker = faster."""
+    """COT metrics against added mass: PEA in greens (solid), baseline in greys (dashed), baseline_levels in blues
+    (dash-dotted), darker = faster."""
     from legged_design.analysis.plots import plt, save_figure  # sets the headless backend first
 
     metrics = [m for m in METRICS if any(m in s for s in summary.values())]
     fig, axes = plt.subplots(1, len(metrics), figsize=(5.2 * len(metrics), 4), squeeze=False)
-    styles = {"pea": ("-", plt.cm.Greens), "baseline": ("--", plt.cm.Greys)}
+    styles = {"pea": ("-", plt.cm.Greens), "baseline": ("--", plt.cm.Greys), "baseline_levels": ("-.", plt.cm.Blues)}
     titles = {"cot": "COT of the net motor work (signed: < 0 means the motors braked more than they drove)",
               "positive_cot": "positive COT (driving work only)", "electrical_cot": "electrical COT (+ Joule loss)"}
     for ax, metric in zip(axes[0], metrics, strict=True):
@@ -177,5 +208,5 @@ def plot_cot(summary: dict[str, Any], path: Path, max_fall_rate: float) -> Path:
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7, ncol=2)
     fig.suptitle(f"Cost of transport, mean ± 95 % CI over the seeds that walk (≤ {100 * max_fall_rate:g} % falls; "
-                 "no point: fewer than half of them do)")
+                 "walking at the commanded speed; no point: fewer than half of them do)")
     return save_figure(fig, path)

@@ -156,11 +156,24 @@ def _masked_mean(x: np.ndarray, mask: np.ndarray) -> float:
     return float(x[mask].mean()) if mask.any() else float("nan")
 
 
+def _robot_means(x: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """(N,) each robot's mean of ``x`` (T, N) over its samples in ``ok`` (NaN for a robot without one)."""
+    return np.where(ok.any(0), (x * ok).sum(0) / np.maximum(ok.sum(0), 1), np.nan)
+
+
+def _mean_or_nan(x: np.ndarray) -> float:
+    return float(np.mean(x)) if x.size else float("nan")
+
+
 def tracking_summary(run: PolicyRun, torque_limit: float) -> dict[str, float]:
-    """Tracking statistics over robots that did not fall (falls are counted separately)."""
+    """Tracking statistics over robots that did not fall (falls are counted separately). ``vy_abs_mean``,
+    ``yaw_abs_mean`` and ``speed_abs_mean`` are means over those robots of the magnitude of each robot's own mean
+    over the window (|v_y|, |ω|, |(v_x, v_y)|): drift and turning, not the sway of a gait, which the task
+    definition (:mod:`legged_design.analysis.task`) judges."""
     ok = run.alive & ~run.fell[None, :]
-    per_robot_vx = np.where(ok.any(0), (run.base_lin_vel[:, :, 0] * ok).sum(0) / np.maximum(ok.sum(0), 1), np.nan)
-    per_robot_yaw = np.where(ok.any(0), (run.base_ang_vel[:, :, 2] * ok).sum(0) / np.maximum(ok.sum(0), 1), np.nan)
+    per_robot_vx = _robot_means(run.base_lin_vel[:, :, 0], ok)
+    per_robot_vy = _robot_means(run.base_lin_vel[:, :, 1], ok)
+    per_robot_yaw = _robot_means(run.base_ang_vel[:, :, 2], ok)
     keep = ~np.isnan(per_robot_vx)
     fall_times = (~run.alive).argmax(0)[run.fell] * run.dt  # seconds after settling (0: fell while settling)
     cmd = run.command[0]
@@ -173,7 +186,10 @@ def tracking_summary(run: PolicyRun, torque_limit: float) -> dict[str, float]:
         "vx_rms_error_samples": float(np.sqrt(np.mean((run.base_lin_vel[:, :, 0][ok] - cmd[0]) ** 2)))
         if ok.any() else float("nan"),
         "vy_mean": _masked_mean(run.base_lin_vel[:, :, 1], ok),
+        "vy_abs_mean": _mean_or_nan(np.abs(per_robot_vy[keep])),
         "yaw_mean": float(np.mean(per_robot_yaw[keep])) if keep.any() else float("nan"),
+        "yaw_abs_mean": _mean_or_nan(np.abs(per_robot_yaw[keep])),
+        "speed_abs_mean": _mean_or_nan(np.hypot(per_robot_vx[keep], per_robot_vy[keep])),
         "yaw_abs_error": float(np.mean(np.abs(per_robot_yaw[keep] - cmd[2]))) if keep.any() else float("nan"),
         "fall_rate": float(run.fell.mean()),
         # when the falls happen: early ones are failed start-ups, late ones failures of the gait itself

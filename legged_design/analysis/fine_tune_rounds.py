@@ -3,12 +3,12 @@
 With ``rollout.fine_tune_iterations`` > 0 each added mass of the roll-outs gets its own policy, fine-tuned at that
 fixed mass from the next lighter mass's policy into ``rollouts/policy_mass_<m>/``
 (:func:`legged_design.recipes.fixed_mass_fine_tune_config`). PPO on a fixed heavy payload does not always recover
-within one budget, so with ``selection.enabled`` a fine-tune none of whose checkpoints walks within
-``task.max_fall_rate`` (:mod:`legged_design.analysis.selection`) trains on: round ``r`` resumes the same run up
-to ``r * rollout.fine_tune_iterations`` iterations and the selection then judges the last
-``r * selection.max_candidates`` checkpoints, every round's. It stops at the first round whose selection meets the
-bound, or after ``rollout.fine_tune_rounds``. A round already trained is not trained again (only judged, the kept
-selection reused), so a killed stage resumes.
+within one budget, so with ``selection.enabled`` a fine-tune none of whose checkpoints passes its commands by the
+task definition (within ``task.max_fall_rate`` falls, at the commanded speed; :mod:`legged_design.analysis.selection`)
+trains on: round ``r`` resumes the same run up to ``r * rollout.fine_tune_iterations`` iterations and the
+selection then judges the last ``r * selection.max_candidates`` checkpoints, every round's. It stops at the first
+round whose selection finds a passing checkpoint, or after ``rollout.fine_tune_rounds``. A round already trained
+is not trained again (only judged, the kept selection reused), so a killed stage resumes.
 
 The training and the selection's verdict are parameters (the real ones by default), so that a caller, or a test,
 can watch what the loop asks of them.
@@ -79,8 +79,8 @@ def train_rounds(c: DictConfig, stage: str, rounds: int, announce: str, what: st
         if r == rounds or meets(d):
             return r
         bound = 100 * float(c.task.max_fall_rate)
-        print(f"[rollout] {what}: no checkpoint of round {r} walks within {bound:g} % falls; training on "
-              f"(rollout.fine_tune_rounds={rounds})")
+        print(f"[rollout] {what}: no checkpoint of round {r} passes its commands (task: at most {bound:g} % falls "
+              f"and the commanded walk); training on (rollout.fine_tune_rounds={rounds})")
     return rounds
 
 

@@ -1,17 +1,23 @@
 """Payload capacity: the largest added base mass a policy carries, per command and overall, and over seeds.
 
 Protocol: ``num_envs`` robots per (command, mass) pair walk for ``duration_s`` after ``settle_s`` with no noise or
-pushes, at every added mass of the grid ``0, step, 2 step, ... max``. A pair **passes** when at most
-``max_fall_rate`` of its robots fell. The capacity for one command (:func:`capacity`) is the largest grid mass up
-to which every mass passes (a failure at a lighter mass caps it there; ``None`` when the policy fails at 0 kg
-already); the overall capacity (:func:`overall_capacity`) is the smallest capacity of the ``required`` commands
-(stand, walk 0.3 m/s, turn 0.5 rad/s by default): a payload the robot cannot stand or turn with is not carried.
+pushes, at every added mass of the grid ``0, step, 2 step, ... max``. A pair **passes** when the robots do the
+command by the task definition (:mod:`legged_design.analysis.task`): at most ``max_fall_rate`` of them fell, and
+the ones that stayed up stood still, walked at the commanded speed or turned the commanded way. The capacity for
+one command (:func:`task_capacity`) is the largest grid mass up to which every mass passes (a failure at a lighter
+mass caps it there; ``None`` when the policy fails at 0 kg already); the overall capacity
+(:func:`overall_capacity`) is the smallest capacity of the ``required`` commands (stand, walk 0.3 m/s, turn
+0.5 rad/s by default): a payload the robot cannot stand or turn with is not carried. The falls-only capacities
+(:func:`capacity` on the fall rates alone, whatever the robots that stay up do) stay beside them
+(``capacity_falls_only_kg``).
 
 Over seeds (:func:`capacity_summary`): mean ± Student-t 95 % CI of the capacities; a seed whose policy fails
 already at 0 kg counts as ``None`` and is left out of the mean (``per_seed`` shows it; ``mean_failed_as_0`` counts
-it as 0 kg instead). PEA against baseline (:func:`pea_against_baseline`): a paired Student-t interval on the
-per-seed log ratio of the capacities (``pea_over_baseline``, positive capacities only) and on their difference in
-kg with every seed paired (``pea_minus_baseline_kg``).
+it as 0 kg instead). PEA against each no-spring variant present (:func:`pea_against_baseline`; ``versus``, the
+headline one also in the result's own keys): a paired Student-t interval on the per-seed log ratio of the
+capacities (``pea_over_baseline``, positive capacities only) and on their difference in kg with every seed paired
+(``pea_minus_baseline_kg``), the paired bootstrap intervals of both (``bootstrap_ci95``) and the probability of
+improvement, a seed failing at 0 kg counted as 0 kg.
 """
 
 from __future__ import annotations
@@ -22,23 +28,43 @@ from typing import Any
 
 import numpy as np
 
-from legged_design.analysis.stats import mean_ci95, paired_difference, paired_log_ratio, seed_summary
+from legged_design.analysis.stats import (
+    mean_ci95,
+    paired_difference,
+    paired_log_ratio,
+    pea_statistics,
+    seed_summary,
+    statistics_text,
+)
 from legged_design.analysis.sweep_cache import cached_sweep
+from legged_design.analysis.task import last_passing, task_cell, task_passes, task_value, why_fails
+from legged_design.analysis.variants import headline_record, no_spring_present, variant_color
 from legged_design.config.commands import EVAL_COMMANDS
+from legged_design.config.evaluation import StatsConfig
 from legged_design.errors import ConfigError
 
 #: Command name -> (vx, vy, yaw rate): the one registry of named evaluation commands.
 COMMANDS = EVAL_COMMANDS
 
 
+def largest_passing_mass(masses: Sequence[float], passes: Sequence[bool]) -> float | None:
+    """Largest mass of the grid (read in increasing mass) up to which every mass passes; None when the lightest
+    fails."""
+    grid = sorted(zip(masses, passes, strict=True))
+    last = last_passing([ok for _, ok in grid])
+    return None if last is None else float(grid[last][0])
+
+
 def capacity(masses: Sequence[float], fall_rates: Sequence[float], max_fall_rate: float) -> float | None:
-    """Largest mass up to which every mass of the (increasing) grid has a fall rate <= ``max_fall_rate``."""
-    best = None
-    for m, f in sorted(zip(masses, fall_rates, strict=True)):
-        if not (np.isfinite(f) and f <= max_fall_rate):
-            break
-        best = float(m)
-    return best
+    """The falls-only capacity: largest mass up to which every mass of the grid has a fall rate <=
+    ``max_fall_rate`` (a missing rate is no pass)."""
+    return largest_passing_mass(masses, [bool(np.isfinite(f) and f <= max_fall_rate) for f in fall_rates])
+
+
+def task_capacity(rows: Sequence[dict[str, Any]], command: Sequence[float], task: Any) -> float | None:
+    """The capacity for ``command`` under ``task``: the largest mass of ``rows`` (cells of
+    :func:`~legged_design.analysis.task.task_cell` with ``added_mass``) up to which every mass passes."""
+    return largest_passing_mass([r["added_mass"] for r in rows], [task_passes(r, command, task) for r in rows])
 
 
 def overall_capacity(per_command: Mapping[str, float | None], required: Sequence[str]) -> float | None:
@@ -54,10 +80,12 @@ def mass_grid(max_mass: float, step: float) -> list[float]:
 
 
 def payload_sweep(env: Any, policy: Any, commands: Mapping[str, Sequence[float]], masses: Sequence[float],
-                  robots: int, duration_s: float, settle_s: float, max_fall_rate: float,
+                  robots: int, duration_s: float, settle_s: float, task: Any,
                   required: Sequence[str]) -> dict[str, Any]:
-    """Evaluate one policy at every (command, mass) pair in one batched run of ``env`` (robots x pairs envs)."""
-    from legged_design.analysis.evaluation import run_policy
+    """Evaluate one policy at every (command, mass) pair in one batched run of ``env`` (robots x pairs envs): per
+    command the rows (task cells with their judgement, ``passes`` and ``why_fails``), the capacity by the task and
+    the falls-only one; overall both."""
+    from legged_design.analysis.evaluation import run_policy, tracking_summary
 
     pairs = [(name, float(m)) for name in commands for m in masses]
     if env.num_envs != robots * len(pairs):
@@ -65,25 +93,25 @@ def payload_sweep(env: Any, policy: Any, commands: Mapping[str, Sequence[float]]
     cmd = np.repeat(np.asarray([commands[name] for name, _ in pairs], dtype=np.float64), robots, axis=0)
     mass = np.repeat([m for _, m in pairs], robots)
     run = run_policy(env, policy, cmd, mass, float(duration_s), float(settle_s))
+    bound = float(task_value(task, "max_fall_rate"))
     out: dict[str, Any] = {}
     for name in commands:
         rows = []
         for i, (c, m) in enumerate(pairs):
             if c != name:
                 continue
-            sel = slice(i * robots, (i + 1) * robots)
-            ok = run.alive[:, sel] & ~run.fell[None, sel]
-            vx = run.base_lin_vel[:, sel, 0]
-            yaw = run.base_ang_vel[:, sel, 2]
-            rows.append({"added_mass": m, "fall_rate": float(run.fell[sel].mean()),
-                         "vx_mean": float(vx[ok].mean()) if ok.any() else None,
-                         "yaw_mean": float(yaw[ok].mean()) if ok.any() else None})
+            cell = task_cell(tracking_summary(run.subset(np.arange(i * robots, (i + 1) * robots)), env.torque_limit))
+            why = why_fails(cell, commands[name], task)
+            rows.append({"added_mass": m, **cell, "passes": why is None, "why_fails": why})
         out[name] = {"curve": rows,
-                     "capacity_kg": capacity([r["added_mass"] for r in rows], [r["fall_rate"] for r in rows],
-                                             max_fall_rate),
+                     "capacity_kg": task_capacity(rows, commands[name], task),
+                     "capacity_falls_only_kg": capacity([r["added_mass"] for r in rows],
+                                                        [r["fall_rate"] for r in rows], bound),
                      "fall_rate_at_0kg": rows[0]["fall_rate"] if rows and rows[0]["added_mass"] == 0.0 else None}
-    return {"commands": out, "capacity_kg": overall_capacity({k: v["capacity_kg"] for k, v in out.items()},
-                                                             required)}
+    return {"commands": out,
+            "capacity_kg": overall_capacity({k: v["capacity_kg"] for k, v in out.items()}, required),
+            "capacity_falls_only_kg": overall_capacity({k: v["capacity_falls_only_kg"] for k, v in out.items()},
+                                                       required)}
 
 
 #: Per-policy cache file, in the policy's run directory.
@@ -123,7 +151,7 @@ def measure_payload(train_dir: Path, checkpoint: Path, pc: Any, torch_threads: i
     masses = mass_grid(float(pc.max_mass), float(pc.mass_step))
     n = int(pc.num_envs)
     env, policy = batched_policy(cfg, checkpoint, n * len(commands) * len(masses), pc.duration_s + pc.settle_s)
-    result = payload_sweep(env, policy, commands, masses, n, pc.duration_s, pc.settle_s, pc.max_fall_rate,
+    result = payload_sweep(env, policy, commands, masses, n, pc.duration_s, pc.settle_s, pc.task,
                            list(pc.required))
     result["checkpoint"] = str(checkpoint)
     return result
@@ -140,63 +168,101 @@ def capacity_summary(values: Sequence[float | None]) -> dict[str, Any]:
 
 def variant_capacities(seeds: Sequence[dict[str, Any]], commands: Sequence[str]) -> dict[str, Any]:
     """One variant over its seeds' sweeps (results of :func:`policy_payload`): the overall capacity's and each
-    command's :func:`capacity_summary`, and each command's fall rate at 0 kg."""
-    return {
-        "capacity_kg": capacity_summary([r["capacity_kg"] for r in seeds]),
-        "per_command": {c: {"capacity_kg": capacity_summary([r["commands"][c]["capacity_kg"] for r in seeds]),
-                            "fall_rate_at_0kg": seed_summary([r["commands"][c]["fall_rate_at_0kg"] for r in seeds])}
-                        for c in commands},
-    }
+    command's :func:`capacity_summary`, the falls-only ones where every sweep has them, and each command's fall
+    rate at 0 kg."""
+    falls = all("capacity_falls_only_kg" in r for r in seeds)
+    out: dict[str, Any] = {"capacity_kg": capacity_summary([r["capacity_kg"] for r in seeds])}
+    if falls:
+        out["capacity_falls_only_kg"] = capacity_summary([r["capacity_falls_only_kg"] for r in seeds])
+    out["per_command"] = {}
+    for c in commands:
+        entry = {"capacity_kg": capacity_summary([r["commands"][c]["capacity_kg"] for r in seeds]),
+                 "fall_rate_at_0kg": seed_summary([r["commands"][c]["fall_rate_at_0kg"] for r in seeds])}
+        if falls:
+            entry["capacity_falls_only_kg"] = capacity_summary([r["commands"][c]["capacity_falls_only_kg"]
+                                                                for r in seeds])
+        out["per_command"][c] = entry
+    return out
 
 
-def pea_against_baseline(variants: dict[str, Any], commands: Sequence[str]) -> dict[str, Any]:
-    """Seed s of PEA against seed s of the baseline (same seed, same budget): the paired log ratio and the paired
-    difference of the overall capacities, and the paired log ratio per command (empty without both variants)."""
-    if "pea" not in variants or "baseline" not in variants:
+def pea_against_baseline(variants: dict[str, Any], commands: Sequence[str], baseline: str = "baseline",
+                         stats: Any = None) -> dict[str, Any]:
+    """Seed s of PEA against seed s of the no-spring variant ``baseline`` (same seed, same budget): the paired log
+    ratio and the paired difference of the overall capacities, the paired log ratio per command, the paired
+    bootstrap intervals (``bootstrap_ci95``) and the probability of improvement of the overall capacities (a seed
+    failing at 0 kg counted as 0 kg), and the falls-only difference where both have it (empty without both
+    variants)."""
+    if "pea" not in variants or baseline not in variants:
         return {}
-    pea, base = variants["pea"], variants["baseline"]
-    return {
+    stats = StatsConfig() if stats is None else stats
+    pea, base = variants["pea"], variants[baseline]
+    out = {
         "pea_over_baseline": paired_log_ratio(pea["capacity_kg"]["per_seed"], base["capacity_kg"]["per_seed"]),
         "pea_minus_baseline_kg": paired_difference(pea["capacity_kg"]["per_seed"], base["capacity_kg"]["per_seed"]),
         "pea_over_baseline_per_command": {
             c: paired_log_ratio(pea["per_command"][c]["capacity_kg"]["per_seed"],
                                 base["per_command"][c]["capacity_kg"]["per_seed"])
             for c in commands},
+        **pea_statistics(pea["capacity_kg"]["per_seed"], base["capacity_kg"]["per_seed"],
+                         int(stats.bootstrap_resamples), int(stats.bootstrap_seed)),
     }
+    if "capacity_falls_only_kg" in pea and "capacity_falls_only_kg" in base:
+        out["pea_minus_baseline_falls_only_kg"] = paired_difference(pea["capacity_falls_only_kg"]["per_seed"],
+                                                                    base["capacity_falls_only_kg"]["per_seed"])
+    return out
 
 
 def payload_result(pc: Any, runs: dict[str, dict[str, Any]], variants: Sequence[str], seeds: Sequence[int],
-                   design_mass: float) -> dict[str, Any]:
+                   design_mass: float, headline: dict[str, Any] | None = None, stats: Any = None) -> dict[str, Any]:
     """What ``eval/payload.json`` holds (less the figure): protocol, design mass, per-variant capacities over
-    ``seeds`` (runs named ``<variant>_s<seed>``), per-policy sweeps and PEA against baseline."""
+    ``seeds`` (runs named ``<variant>_s<seed>``), per-policy sweeps, PEA against each no-spring variant present
+    (``versus``) and against the headline one (``headline``, of
+    :func:`~legged_design.analysis.selection.headline_no_spring`; None: the default choice) in the result's own
+    keys, named in ``headline_baseline``."""
     from omegaconf import OmegaConf
 
     commands = list(pc.commands)
     per_variant = {v: variant_capacities([runs[f"{v}_s{s}"] for s in seeds], commands) for v in variants}
     protocol = OmegaConf.to_container(pc, resolve=True) if OmegaConf.is_config(pc) else dict(pc)
-    return {"protocol": protocol, "design_mass": float(design_mass), "variants": per_variant, "runs": runs,
-            **pea_against_baseline(per_variant, commands)}
+    result: dict[str, Any] = {"protocol": protocol, "design_mass": float(design_mass), "variants": per_variant,
+                              "runs": runs}
+    record = headline_record(variants, headline)
+    if record is not None:
+        versus = {b: pea_against_baseline(per_variant, commands, b, stats) for b in no_spring_present(variants)}
+        result.update(versus[record["variant"]])
+        result["headline_baseline"] = record
+        result["versus"] = versus
+    return result
 
 
 def summary_lines(result: dict[str, Any]) -> list[str]:
-    """The lines the stage prints: each variant's capacity, and PEA against baseline."""
+    """The lines the stage prints: each variant's capacity (and the falls-only one), PEA against the headline
+    no-spring variant, and PEA against each no-spring variant with the bootstrap intervals and the probability of
+    improvement."""
     lines = []
     for variant, v in result["variants"].items():
         c = v["capacity_kg"]
-        lines.append(f"[payload] {variant}: capacity {c['mean']:.2f} ± {c['ci95']:.2f} kg (per seed {c['per_seed']})")
+        line = f"[payload] {variant}: capacity {c['mean']:.2f} ± {c['ci95']:.2f} kg (per seed {c['per_seed']})"
+        if "capacity_falls_only_kg" in v:
+            f = v["capacity_falls_only_kg"]
+            line += f"; falls only {f['mean']:.2f} ± {f['ci95']:.2f} kg (per seed {f['per_seed']})"
+        lines.append(line)
     if "pea_over_baseline" in result:
+        name = result.get("headline_baseline", {}).get("variant", "baseline")
         r = result["pea_over_baseline"]
-        lines.append(f"[payload] PEA / baseline capacity: ratio {r['ratio']:.3f}, 95 % CI {r['ratio_ci95']} "
+        lines.append(f"[payload] PEA / {name} capacity: ratio {r['ratio']:.3f}, 95 % CI {r['ratio_ci95']} "
                      f"({r['pairs']} paired seeds, {r['excluded']} excluded)")
         d = result["pea_minus_baseline_kg"]
-        lines.append(f"[payload] PEA - baseline capacity (a seed failing at 0 kg counted as 0 kg): {d['mean']:+.2f} "
+        lines.append(f"[payload] PEA - {name} capacity (a seed failing at 0 kg counted as 0 kg): {d['mean']:+.2f} "
                      f"kg, 95 % CI [{d['ci95'][0]:+.2f}, {d['ci95'][1]:+.2f}], PEA ahead in {d['wins']} of "
                      f"{d['pairs']} seeds, behind in {d['losses']}")
+    for other, c in result.get("versus", {}).items():
+        lines.append(f"[payload] PEA against {other}: " + statistics_text(c, "kg", other))
     return lines
 
 
 def plot_payload(runs: dict[str, dict[str, Any]], commands: Sequence[str], max_fall: float, path: Path) -> Path:
-    """Fall rate against added mass per command; PEA solid, baseline dashed, one line per seed."""
+    """Fall rate against added mass per command; PEA solid, the no-spring variants dashed, one line per seed."""
     from legged_design.analysis.plots import plt, save_figure  # sets the headless backend first
 
     fig, axes = plt.subplots(1, len(commands), figsize=(4.2 * len(commands), 3.6), squeeze=False, sharey=True)
@@ -205,7 +271,7 @@ def plot_payload(runs: dict[str, dict[str, Any]], commands: Sequence[str], max_f
             curve = r["commands"][command]["curve"]
             pea = name.startswith("pea")
             ax.plot([c["added_mass"] for c in curve], [c["fall_rate"] for c in curve], marker=".",
-                    linestyle="-" if pea else "--", color="tab:green" if pea else "tab:gray", alpha=0.8, label=name)
+                    linestyle="-" if pea else "--", color=variant_color(name), alpha=0.8, label=name)
         ax.axhline(max_fall, color="k", linestyle=":", linewidth=0.8)
         ax.set_title(command)
         ax.set_xlabel("added base mass [kg]")

@@ -1,4 +1,12 @@
-"""Interval estimates over seeds and robots: Student-t means and paired log ratios (PEA against baseline)."""
+"""Interval estimates over seeds and robots: Student-t means, paired log ratios and differences (PEA against a
+no-spring variant), and beside them the paired bootstrap interval and the probability of improvement.
+
+With three to five seeds a Student-t interval rests on the normality of the per-seed values, which capacities on
+a 0.5 kg grid or maxima of 0 m/s do not have. :func:`paired_bootstrap` makes no such assumption: it resamples the
+seed pairs with replacement (within strata when given) and reads the 2.5 and 97.5 % percentiles of the resampled
+means. :func:`probability_of_improvement` is rliable's P(X > Y) (Agarwal et al. 2021): over every pair of a seed
+of one variant and a seed of the other, the share where the first is higher, ties counting half.
+"""
 
 from __future__ import annotations
 
@@ -68,3 +76,90 @@ def paired_difference(treatment: Sequence[float | None], control: Sequence[float
     return {"method": f"paired Student t on treatment - control over seeds, missing values counted as {missing_as:g}",
             "pairs": n, "mean": mean, "ci95": ci, "per_seed": [float(x) for x in d],
             "wins": int((d > 0).sum()), "ties": int((d == 0).sum()), "losses": int((d < 0).sum())}
+
+
+def _as_values(values: Sequence[float | None], missing_as: float) -> np.ndarray:
+    return np.array([missing_as if v is None or not np.isfinite(v) else float(v) for v in values], dtype=float)
+
+
+def _percentile_ci(samples: np.ndarray) -> list[float]:
+    return [float(np.percentile(samples, 2.5)), float(np.percentile(samples, 97.5))]
+
+
+def _resampled_means(d: np.ndarray, strata: np.ndarray, resamples: int, seed: int) -> np.ndarray:
+    """Means of ``d`` over ``resamples`` draws of its entries with replacement, each stratum keeping its size."""
+    rng = np.random.default_rng(seed)
+    total = np.zeros(resamples)
+    for label in np.unique(strata):
+        members = d[strata == label]
+        picks = rng.integers(0, len(members), size=(resamples, len(members)))
+        total += members[picks].sum(axis=1)
+    return total / len(d)
+
+
+def paired_bootstrap(treatment: Sequence[float | None], control: Sequence[float | None], resamples: int, seed: int,
+                     strata: Sequence[Any] | None = None, missing_as: float = 0.0) -> dict[str, Any]:
+    """Paired stratified bootstrap of two variants seed by seed: percentile 95 % intervals of the mean difference
+    and of the mean log ratio.
+
+    The pairs (treatment_s, control_s) are resampled with replacement ``resamples`` times with a generator seeded
+    ``seed`` (the same draws every time), within each stratum of ``strata`` (one label per pair; one stratum when
+    None) so that every stratum keeps its number of pairs. The difference pairs every seed, a missing value
+    counted as ``missing_as`` in both variants alike (as :func:`paired_difference`); the log ratio pairs the seeds
+    where both values are finite and positive (as :func:`paired_log_ratio`), the others counted in
+    ``log_ratio_excluded``. With fewer than two pairs an interval is NaN.
+    """
+    labels = np.array(["all"] * len(treatment) if strata is None else [str(x) for x in strata])
+    t, c = _as_values(treatment, missing_as), _as_values(control, missing_as)
+    d = t - c
+    diff_ci = _percentile_ci(_resampled_means(d, labels, resamples, seed)) if len(d) > 1 else [float("nan")] * 2
+    positive = np.array([a is not None and b is not None and np.isfinite(a) and np.isfinite(b) and a > 0 and b > 0
+                         for a, b in zip(treatment, control, strict=True)], dtype=bool)
+    logs = np.log(t[positive] / c[positive]) if positive.any() else np.zeros(0)
+    if len(logs) > 1:
+        log_ci = _percentile_ci(_resampled_means(logs, labels[positive], resamples, seed))
+    else:
+        log_ci = [float("nan")] * 2
+    return {"method": f"paired bootstrap over seeds, {resamples} resamples (seed {seed}), percentile interval",
+            "resamples": int(resamples), "seed": int(seed), "pairs": len(d),
+            "mean_difference": float(d.mean()) if len(d) else float("nan"), "difference_ci95": diff_ci,
+            "log_ratio_pairs": len(logs), "log_ratio_excluded": len(d) - len(logs),
+            "mean_log_ratio": float(logs.mean()) if len(logs) else float("nan"), "log_ratio_ci95": log_ci,
+            "ratio_ci95": [float(np.exp(x)) for x in log_ci]}
+
+
+def probability_of_improvement(treatment: Sequence[float | None], control: Sequence[float | None],
+                               missing_as: float = 0.0) -> float:
+    """P(treatment > control) over every pair of a treatment seed and a control seed, ties counting half
+    (rliable's probability of improvement, the Mann-Whitney U statistic over the number of pairs); a missing
+    value counts as ``missing_as``. NaN without values."""
+    t, c = _as_values(treatment, missing_as), _as_values(control, missing_as)
+    if not len(t) or not len(c):
+        return float("nan")
+    above = (t[:, None] > c[None, :]).mean()
+    ties = (t[:, None] == c[None, :]).mean()
+    return float(above + 0.5 * ties)
+
+
+def pea_statistics(treatment: Sequence[float | None], control: Sequence[float | None], resamples: int, seed: int,
+                   missing_as: float = 0.0) -> dict[str, Any]:
+    """The comparison's keys beside the Student-t ones: ``bootstrap_ci95`` (:func:`paired_bootstrap`) and
+    ``probability_of_improvement``."""
+    return {"bootstrap_ci95": paired_bootstrap(treatment, control, resamples, seed, missing_as=missing_as),
+            "probability_of_improvement": probability_of_improvement(treatment, control, missing_as)}
+
+
+def statistics_text(c: dict[str, Any], unit: str, other: str) -> str:
+    """The probability of improvement and the bootstrap intervals of one comparison of PEA with ``other``
+    (:func:`pea_statistics`) in words, the difference in ``unit``."""
+    b = c["bootstrap_ci95"]
+    text = f"P(PEA > {other}) {c['probability_of_improvement']:.3f}"
+    if b["pairs"] > 1:
+        lo, hi = b["difference_ci95"]
+        text += (f"; paired bootstrap ({b['resamples']} resamples of {b['pairs']} seed pairs): mean difference "
+                 f"{b['mean_difference']:+.3f} {unit}, 95 % CI [{lo:+.3f}, {hi:+.3f}]")
+        if b["log_ratio_pairs"] > 1:
+            lo, hi = b["ratio_ci95"]
+            pairs = "" if b["log_ratio_pairs"] == b["pairs"] else f" ({b['log_ratio_pairs']} pairs)"
+            text += f"; ratio 95 % CI [{lo:.3f}, {hi:.3f}]{pairs}"
+    return text

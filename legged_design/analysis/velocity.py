@@ -5,14 +5,21 @@ Protocol (it flatters neither side): every policy is evaluated with the same swe
 and then ``duration_s`` of measurement, at each mass of ``velocity.masses``, without noise, pushes or friction
 randomisation. All commands run in one batch (robots × commands environments).
 
-The **maximum forward velocity** (:func:`max_velocity`) is the highest mean measured v_x (over robots that did not
-fall, body frame) among commands where at most ``max_fall_rate`` of the robots fell (0 m/s when no command
-qualifies). When the top command of the sweep qualifies, the sweep rather than the policy set the maximum: it is
-flagged ``censored_by_v_max``. The curriculum's converged forward range (the paper's measure) is reported beside
-it. Seeds give mean ± 95 % CI (Student t); the gain is PEA over baseline in %, also paired seed by seed, and as a
-paired Student-t interval on the per-seed log ratio (``log_ratio_paired``). At ``velocity.envelope_off_masses``
-the sweep runs again with the motor's torque-speed envelope off: the velocity the real motor limits cost
-(``envelope_off``), beside how often the envelope bound the motors at the fastest qualifying command
+The **maximum forward velocity** (:func:`max_velocity`) is monotone in the command and judged by the task
+definition (:mod:`legged_design.analysis.task`): from the first positive command up, the largest command up to
+which every command is walked (few enough falls, and the robots that stay up walk at that speed, straight); the
+maximum is the mean v_x measured there (over robots that did not fall, body frame), 0 m/s when the first positive
+command fails. It is flagged ``censored_by_v_max`` when that command is the sweep's top (a faster sweep might find
+more) and ``censored_by_curriculum`` when it exceeds the top of the forward range the run's speed curriculum
+reached (``curriculum.json``: ``lin_vel_x[1]``; None without it): the policy walks faster than it ever trained for.
+The falls-only maximum, the highest mean v_x among commands with at most ``max_fall_rate`` falls, stays beside it
+(``max_velocity_falls_only``, :func:`max_velocity_falls_only`). The curriculum's converged forward range (the
+paper's measure) is reported too. Seeds give mean ± 95 % CI (Student t); PEA against each no-spring variant present
+(``versus``; the headline one also in the row's own keys): the gain of the means, the paired gains seed by seed,
+a paired Student-t interval on the per-seed log ratio (``log_ratio_paired``), the paired bootstrap intervals of the
+mean difference and log ratio (``bootstrap_ci95``) and the probability of improvement. At
+``velocity.envelope_off_masses`` the sweep runs again with the motor's torque-speed envelope off: the velocity the
+real motor limits cost (``envelope_off``), beside how often the envelope bound the motors at the maximum
 (``envelope_binding_at_max``).
 """
 
@@ -28,8 +35,11 @@ import numpy as np
 from legged_design.analysis.closed_loop import load_train_config
 from legged_design.analysis.evaluation import run_policy, tracking_summary
 from legged_design.analysis.policy_sweep import batched_policy, policy_checkpoint, set_torch_threads
-from legged_design.analysis.stats import mean_ci95, paired_log_ratio
+from legged_design.analysis.stats import mean_ci95, paired_log_ratio, pea_statistics, statistics_text
 from legged_design.analysis.sweep_cache import cached_sweep
+from legged_design.analysis.task import last_passing, task_cell, task_value, why_fails
+from legged_design.analysis.variants import PEA, headline_record, headline_variant, no_spring_present, variant_color
+from legged_design.config.evaluation import StatsConfig
 
 #: The paper's maximum velocities (converged curriculum ranges after 10 000 iterations).
 PAPER = {"baseline_m_s": 2.5083, "pea_m_s": 2.9876, "gain_percent": 19.11}
@@ -48,15 +58,12 @@ def _qualifies(row: dict[str, Any], max_fall_rate: float) -> bool:
     return row["fall_rate"] <= max_fall_rate and v is not None and bool(np.isfinite(v))
 
 
-def max_velocity(curve: Sequence[dict[str, Any]], max_fall_rate: float) -> dict[str, Any]:
-    """The maximum forward velocity of one velocity curve (rows in increasing command order, each with
-    ``fall_rate`` and ``vx_mean``).
-
-    A command qualifies when at most ``max_fall_rate`` of its robots fell and its mean v_x is finite; the maximum
-    is the highest mean v_x among qualifying commands (0 m/s when none qualifies). ``censored_by_v_max``: the top
-    command qualifies, so a faster sweep might find more. ``envelope_binding_at_max``: the row's
-    ``motor_envelope_binding_fraction`` at the maximum (None without a maximum).
-    """
+def max_velocity_falls_only(curve: Sequence[dict[str, Any]], max_fall_rate: float) -> dict[str, Any]:
+    """The falls-only maximum of one velocity curve (rows in increasing command order, each with ``fall_rate`` and
+    ``vx_mean``), by the bound of falls alone: the highest mean v_x among commands where at most
+    ``max_fall_rate`` of the robots fell and the mean is finite (0 m/s when none qualifies), whatever the
+    commands between; ``censored_by_v_max``: the top command qualifies. ``envelope_binding_at_max``: the row's
+    ``motor_envelope_binding_fraction`` at the maximum (None without a maximum)."""
     ok = [r for r in curve if _qualifies(r, max_fall_rate)]
     censored = bool(ok) and ok[-1] is curve[-1]
     best = max(ok, key=lambda r: r["vx_mean"], default=None)
@@ -69,22 +76,62 @@ def max_velocity(curve: Sequence[dict[str, Any]], max_fall_rate: float) -> dict[
     }
 
 
+def _walk(v: float) -> tuple[float, float, float]:
+    return (float(v), 0.0, 0.0)
+
+
+def max_velocity(curve: Sequence[dict[str, Any]], task: Any, curriculum_top: float | None = None) -> dict[str, Any]:
+    """The maximum forward velocity of one velocity curve (rows in increasing command order, each a cell of
+    :func:`~legged_design.analysis.task.task_cell` with ``vx_cmd``) under ``task`` (the module docstring).
+
+    ``max_velocity_command``: the command it was measured at (None when the first positive command fails);
+    ``first_failure``: the first positive command that fails and why (None when none does);
+    ``censored_by_curriculum``: that command exceeds ``curriculum_top`` (None without it). The falls-only maximum
+    (:func:`max_velocity_falls_only` at ``task.max_fall_rate``) is returned beside it.
+    """
+    positive = [r for r in curve if r["vx_cmd"] > 0]
+    why = [why_fails(r, _walk(r["vx_cmd"]), task) for r in positive]
+    last = last_passing([w is None for w in why])
+    best = positive[last] if last is not None else None
+    failing = 0 if last is None else last + 1
+    falls = max_velocity_falls_only(curve, float(task_value(task, "max_fall_rate")))
+    return {
+        "max_velocity": float(best["vx_mean"]) if best else 0.0,
+        "max_velocity_command": float(best["vx_cmd"]) if best else None,
+        "censored_by_v_max": best is not None and best is curve[-1],
+        "censored_by_curriculum": None if curriculum_top is None
+        else bool(best is not None and best["vx_cmd"] > float(curriculum_top) + 1e-9),
+        "envelope_binding_at_max": best.get("motor_envelope_binding_fraction") if best else None,
+        "first_failure": {"vx_cmd": float(positive[failing]["vx_cmd"]), "why_fails": why[failing]}
+        if failing < len(positive) else None,
+        "max_velocity_falls_only": falls["max_velocity"],
+        "censored_by_v_max_falls_only": falls["censored_by_v_max"],
+    }
+
+
 def velocity_curve(env: Any, policy: Any, commands: np.ndarray, robots: int, mass: float, vc: Any,
-                   name: str) -> dict[str, Any]:
-    """One mass: every command on ``robots`` robots in one batch, the curve and its :func:`max_velocity`."""
+                   name: str, curriculum_top: float | None = None) -> dict[str, Any]:
+    """One mass: every command on ``robots`` robots in one batch, the curve (each row a task cell with its
+    judgement, ``passes`` and ``why_fails``, for the commands the task defines) and its :func:`max_velocity`."""
     cmd = np.zeros((robots * len(commands), 3))
     cmd[:, 0] = np.repeat(commands, robots)
     run = run_policy(env, policy, cmd, float(mass), float(vc.duration_s), float(vc.settle_s))
     rows = []
     for i, v in enumerate(commands):
         s = tracking_summary(run.subset(np.arange(i * robots, (i + 1) * robots)), env.torque_limit)
-        rows.append({"vx_cmd": float(v), "vx_mean": s["vx_mean"], "fall_rate": s["fall_rate"],
-                     "vx_abs_error": s["vx_abs_error"], "joint_speed_abs_p99": s["joint_speed_abs_p99"],
-                     "motor_envelope_binding_fraction": s["motor_envelope_binding_fraction"]})
-    best = max_velocity(rows, float(vc.max_fall_rate))
+        row = {"vx_cmd": float(v), **task_cell(s), "vx_abs_error": s["vx_abs_error"],
+               "joint_speed_abs_p99": s["joint_speed_abs_p99"],
+               "motor_envelope_binding_fraction": s["motor_envelope_binding_fraction"]}
+        why = why_fails(row, _walk(v), vc.task) if v >= 0 else None
+        rows.append({**row, "passes": why is None if v >= 0 else None, "why_fails": why})
+    best = max_velocity(rows, vc.task, curriculum_top)
+    at = f"{name} at +{float(mass):g} kg"
     if best["censored_by_v_max"]:
-        print(f"[velocity] warning: {name} at +{float(mass):g} kg still walks at the top command "
-              f"{commands[-1]:g} m/s; raise velocity.v_max for an uncensored maximum")
+        print(f"[velocity] warning: {at} still walks at the top command {commands[-1]:g} m/s; raise velocity.v_max "
+              "for an uncensored maximum")
+    if best["censored_by_curriculum"]:
+        print(f"[velocity] warning: {at} walks at {best['max_velocity_command']:g} m/s, above the "
+              f"{float(curriculum_top):g} m/s its speed curriculum reached")
     return {"curve": rows, **best}
 
 
@@ -98,6 +145,13 @@ def velocity_sweep(train_dir: Path, vc: Any, torch_threads: int = 0) -> dict[str
                         lambda: measure_velocity(train_dir, checkpoint, vc, torch_threads))
 
 
+def curriculum_top(train_dir: Path) -> float | None:
+    """The top of the forward range the run's speed curriculum reached (``curriculum.json``: ``lin_vel_x[1]``,
+    written by the training at every checkpoint), None without the file."""
+    path = Path(train_dir) / "curriculum.json"
+    return float(json.loads(path.read_text())["lin_vel_x"][1]) if path.is_file() else None
+
+
 def measure_velocity(train_dir: Path, checkpoint: Path, vc: Any, torch_threads: int = 0) -> dict[str, Any]:
     """The sweep of :func:`velocity_sweep`, always measured (no cache)."""
     cfg = load_train_config(train_dir)
@@ -105,19 +159,20 @@ def measure_velocity(train_dir: Path, checkpoint: Path, vc: Any, torch_threads: 
     commands = velocity_commands(vc)
     n = int(vc.num_envs)
     seconds = vc.duration_s + vc.settle_s
+    top = curriculum_top(train_dir)
     result: dict[str, Any] = {"checkpoint": str(checkpoint), "masses": {}}
     env, policy = batched_policy(cfg, checkpoint, n * len(commands), seconds)
     for mass in vc.masses:
-        result["masses"][str(float(mass))] = velocity_curve(env, policy, commands, n, float(mass), vc, train_dir.name)
+        result["masses"][str(float(mass))] = velocity_curve(env, policy, commands, n, float(mass), vc, train_dir.name,
+                                                            top)
     if list(vc.envelope_off_masses) and env.motor_envelope:
         off, policy_off = batched_policy(cfg, checkpoint, n * len(commands), seconds,
                                          control_overrides={"motor_envelope": False})
         result["envelope_off"] = {str(float(m)): velocity_curve(off, policy_off, commands, n, float(m), vc,
-                                                                train_dir.name)
+                                                                train_dir.name, top)
                                   for m in vc.envelope_off_masses}
-    curriculum = train_dir / "curriculum.json"
-    if curriculum.is_file():
-        result["curriculum_max_lin_vel_x"] = json.loads(curriculum.read_text())["lin_vel_x"][1]
+    if top is not None:
+        result["curriculum_max_lin_vel_x"] = top
     return result
 
 
@@ -127,10 +182,15 @@ def gain_percent(pea: float, baseline: float) -> float:
 
 
 def velocity_table(runs: dict[str, dict[str, Any]], variants: Sequence[str], seeds: Sequence[int],
-                   masses: Sequence[float]) -> list[dict[str, Any]]:
+                   masses: Sequence[float], headline: str | None = None, stats: Any = None) -> list[dict[str, Any]]:
     """One row per mass: per variant the maximum velocity's mean ± 95 % CI over ``seeds`` (runs named
-    ``<variant>_s<seed>``, results of :func:`velocity_sweep`), with the motor envelope off where every run has
-    that sweep, and PEA against the baseline (gain of the means, paired gains, paired log ratio)."""
+    ``<variant>_s<seed>``, results of :func:`velocity_sweep`), the falls-only maximum's (``falls_only``) where
+    every run has it, with the motor envelope off where every run has that sweep, and PEA against each no-spring
+    variant present (``versus``: :func:`pea_against_baseline`); the comparison with the headline one
+    (:func:`~legged_design.analysis.variants.headline_variant` of ``headline``) is also in the row's own keys,
+    named in ``headline_baseline``. ``stats``: the bootstrap's settings (:class:`StatsConfig`)."""
+    stats = StatsConfig() if stats is None else stats
+    head = headline_variant(variants, headline)
     table = []
     for mass in masses:
         key = str(float(mass))
@@ -141,67 +201,101 @@ def velocity_table(runs: dict[str, dict[str, Any]], variants: Sequence[str], see
             mean, ci, count = mean_ci95(np.array(values))
             row[variant] = {"max_velocity_mean": mean, "ci95": ci, "seeds": count, "per_seed": values,
                             "censored_seeds": sum(bool(a.get("censored_by_v_max")) for a in at)}
+            if all("censored_by_curriculum" in a for a in at):
+                row[variant]["censored_by_curriculum_seeds"] = sum(bool(a["censored_by_curriculum"]) for a in at)
+            if all("max_velocity_falls_only" in a for a in at):
+                falls = [a["max_velocity_falls_only"] for a in at]
+                f_mean, f_ci, _ = mean_ci95(np.array(falls))
+                row[variant]["falls_only"] = {"max_velocity_mean": f_mean, "ci95": f_ci, "per_seed": falls}
         off = [runs[f"{v}_s{s}"].get("envelope_off", {}).get(key) for v in variants for s in seeds]
         if all(o is not None for o in off):
             for variant in variants:
                 values = [runs[f"{variant}_s{s}"]["envelope_off"][key]["max_velocity"] for s in seeds]
                 mean, ci, _ = mean_ci95(np.array(values))
                 row[variant]["envelope_off"] = {"max_velocity_mean": mean, "ci95": ci, "per_seed": values}
-        if "pea" in row and "baseline" in row:
-            row.update(pea_against_baseline(row["pea"]["per_seed"], row["baseline"]["per_seed"],
-                                            row["pea"]["max_velocity_mean"], row["baseline"]["max_velocity_mean"]))
+        if head is not None:
+            pea = row[PEA]
+            versus = {}
+            for other in no_spring_present(variants):
+                b = row[other]
+                versus[other] = pea_against_baseline(pea["per_seed"], b["per_seed"], pea["max_velocity_mean"],
+                                                     b["max_velocity_mean"], stats)
+                if "falls_only" in pea and "falls_only" in b:
+                    versus[other]["gain_percent_falls_only"] = gain_percent(pea["falls_only"]["max_velocity_mean"],
+                                                                            b["falls_only"]["max_velocity_mean"])
+            row.update(versus[head])
+            row["headline_baseline"] = head
+            row["versus"] = versus
         table.append(row)
     return table
 
 
 def pea_against_baseline(pea: Sequence[float], baseline: Sequence[float], pea_mean: float,
-                         baseline_mean: float) -> dict[str, Any]:
-    """``gain_percent`` of the means; ``gain_percent_paired``: seed s of PEA against seed s of the baseline (same
-    seed, same budget), mean ± 95 % CI of the per-seed gains; ``log_ratio_paired``: the paired log ratio."""
+                         baseline_mean: float, stats: Any = None) -> dict[str, Any]:
+    """``gain_percent`` of the means; ``gain_percent_paired``: seed s of PEA against seed s of the no-spring
+    variant (same seed, same budget), mean ± 95 % CI of the per-seed gains; ``log_ratio_paired``: the paired log
+    ratio; ``bootstrap_ci95`` and ``probability_of_improvement``
+    (:func:`~legged_design.analysis.stats.pea_statistics`, with the settings of ``stats``)."""
+    stats = StatsConfig() if stats is None else stats
     pairs = [gain_percent(p, b) for p, b in zip(pea, baseline, strict=True)]
     g_mean, g_ci, _ = mean_ci95(np.array(pairs))
     return {"gain_percent": gain_percent(pea_mean, baseline_mean),
             "gain_percent_paired": {"mean": g_mean, "ci95": g_ci, "per_seed": pairs},
-            "log_ratio_paired": paired_log_ratio(list(pea), list(baseline))}
+            "log_ratio_paired": paired_log_ratio(list(pea), list(baseline)),
+            **pea_statistics(list(pea), list(baseline), int(stats.bootstrap_resamples), int(stats.bootstrap_seed))}
 
 
-def velocity_result(vc: Any, runs: dict[str, dict[str, Any]], variants: Sequence[str],
-                    seeds: Sequence[int]) -> dict[str, Any]:
-    """What ``eval/velocity.json`` holds (less the figure): protocol, table, per-policy sweeps, curriculum maxima
-    and the paper's numbers."""
-    table = velocity_table(runs, variants, seeds, list(vc.masses))
+def velocity_result(vc: Any, runs: dict[str, dict[str, Any]], variants: Sequence[str], seeds: Sequence[int],
+                    headline: dict[str, Any] | None = None, stats: Any = None) -> dict[str, Any]:
+    """What ``eval/velocity.json`` holds (less the figure): protocol, table, per-policy sweeps, curriculum maxima,
+    the headline no-spring variant and how it was chosen (``headline``, of
+    :func:`~legged_design.analysis.selection.headline_no_spring`; None: the default choice) and the paper's
+    numbers."""
+    table = velocity_table(runs, variants, seeds, list(vc.masses), headline["variant"] if headline else None, stats)
     curriculum = {k: v.get("curriculum_max_lin_vel_x") for k, v in runs.items()}
-    return {"protocol": {k: vc[k] for k in vc}, "table": table, "runs": runs,
-            "curriculum_max_lin_vel_x": curriculum, "paper": PAPER}
+    result = {"protocol": {k: vc[k] for k in vc}, "table": table, "runs": runs,
+              "curriculum_max_lin_vel_x": curriculum, "paper": PAPER}
+    record = headline_record(variants, headline)
+    if record is not None:
+        result["headline_baseline"] = record
+    return result
 
 
 def summary_lines(result: dict[str, Any], variants: Sequence[str]) -> list[str]:
-    """The lines the stage prints: per mass the variants' maxima and the gain, the paired ratio, the envelope-off
-    maxima."""
+    """The lines the stage prints: per mass the variants' maxima (and the falls-only ones) and the gain over the
+    headline no-spring variant, its paired ratio, the envelope-off maxima, and PEA against each no-spring variant
+    with the bootstrap intervals and the probability of improvement."""
     lines = []
     for row in result["table"]:
         mass = f"+{row['added_mass']:g} kg"
-        parts = [f"{v}: {row[v]['max_velocity_mean']:.3f} ± {row[v]['ci95']:.3f} m/s" for v in variants]
+        parts = []
+        for v in variants:
+            part = f"{v}: {row[v]['max_velocity_mean']:.3f} ± {row[v]['ci95']:.3f} m/s"
+            if "falls_only" in row[v]:
+                part += f" (falls only {row[v]['falls_only']['max_velocity_mean']:.3f})"
+            parts.append(part)
         gain = row.get("gain_percent", np.nan)
         lines.append(f"[velocity] {mass}: " + ", ".join(parts)
                      + (f", gain {gain:+.1f} %" if np.isfinite(gain) else ""))
         lr = row.get("log_ratio_paired")
         if lr and lr["pairs"] > 1:
             lo, hi = lr["ratio_ci95"]
-            lines.append(f"[velocity] {mass}, PEA / baseline paired over seeds: ratio {lr['ratio']:.3f}, "
-                         f"95 % CI [{lo:.3f}, {hi:.3f}] (Student t on the log ratio, {lr['pairs']} pairs, "
-                         f"{lr['excluded']} excluded)")
+            lines.append(f"[velocity] {mass}, PEA / {row['headline_baseline']} paired over seeds: ratio "
+                         f"{lr['ratio']:.3f}, 95 % CI [{lo:.3f}, {hi:.3f}] (Student t on the log ratio, "
+                         f"{lr['pairs']} pairs, {lr['excluded']} excluded)")
         for variant in variants:
             if "envelope_off" in row[variant]:
                 o = row[variant]["envelope_off"]
                 lines.append(f"[velocity] {mass}, {variant} with the motor envelope off: "
                              f"{o['max_velocity_mean']:.3f} ± {o['ci95']:.3f} m/s")
+        for other, c in row.get("versus", {}).items():
+            lines.append(f"[velocity] {mass}, PEA against {other}: " + statistics_text(c, "m/s", other))
     return lines
 
 
 def plot_velocity_curves(runs: dict[str, dict[str, Any]], path: Path, max_fall_rate: float) -> Path:
     """Measured against commanded v_x per mass, one line per policy; commands with more than ``max_fall_rate``
-    falls are left out (PEA green, baseline grey)."""
+    falls are left out (PEA green, baseline grey, baseline_levels blue)."""
     from legged_design.analysis.plots import plt, save_figure  # sets the headless backend first
 
     masses = sorted({m for r in runs.values() for m in r["masses"]}, key=float)
@@ -211,7 +305,7 @@ def plot_velocity_curves(runs: dict[str, dict[str, Any]], path: Path, max_fall_r
             curve = r["masses"][mass]["curve"]
             x = [c["vx_cmd"] for c in curve]
             y = [c["vx_mean"] if c["fall_rate"] <= max_fall_rate else np.nan for c in curve]
-            ax.plot(x, y, marker=".", label=name, color="tab:green" if name.startswith("pea") else "tab:gray")
+            ax.plot(x, y, marker=".", label=name, color=variant_color(name))
         lim = max(c["vx_cmd"] for r in runs.values() for c in r["masses"][mass]["curve"])
         ax.plot([0, lim], [0, lim], "k:", linewidth=0.8, label="measured = command")
         ax.set_title(f"+{float(mass):g} kg (points with ≤ {100 * max_fall_rate:g} % falls)")

@@ -1,10 +1,11 @@
 """Configuration schemas of the roll-outs and of every evaluation protocol: the task judged, velocity, COT,
 payload, statics and the co-design comparison.
 
-A protocol's sizes (robots, durations, grids) are per protocol; the bound on falls that decides whether a policy
-does a command is one key, ``task.max_fall_rate``, for every evaluation of a trained policy (selection, velocity,
-COT, payload and the co-design comparison through them). The roll-out recording has its own
-(``rollout.max_fall_rate``): it refuses a recording, it does not judge a policy.
+A protocol's sizes (robots, durations, grids) are per protocol; what decides whether a policy does a command is
+one node, ``task`` (the bound on falls ``task.max_fall_rate`` and the thresholds of walking, turning and standing),
+for every evaluation of a trained policy (selection, velocity, COT, payload and the co-design comparison through
+them). The roll-out recording has its own bound (``rollout.max_fall_rate``): it refuses a recording, it does not
+judge a policy.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from legged_design.config.checks import (
     choice,
     count,
     fraction,
+    integer,
     mass_list,
     nonneg,
     number,
@@ -33,16 +35,58 @@ CODESIGN_METHODS: tuple[str, ...] = ("replay", "closed_loop", "codesign_loop")
 
 @dataclass
 class TaskConfig:
-    """What it means for a policy to do a command, for every evaluation of a trained policy."""
+    """What it means for a policy to do a command, for every evaluation of a trained policy
+    (``legged_design.analysis.task``): few enough falls, and the robots that stay up do what was asked. Speeds
+    and yaw rates are the robots' means over the measured window (so a gait's sway averages out), then averaged
+    over the robots."""
 
     max_fall_rate: float = fraction(0.05)
-    """A command passes where at most this share of the robots fall (selection, velocity, COT, payload)."""
+    """A command passes only where at most this share of the robots fall (selection, velocity, COT, payload)."""
+    walk_speed_tolerance: float = fraction(0.5)
+    """Walking at v > 0: the mean forward speed lies within this share of v (0.5: 50 %, 0.15–0.45 m/s at
+    0.3 m/s)."""
+    walk_min_speed: float = nonneg(0.1)
+    """Walking: and the mean forward speed is at least this [m/s] (a slow command is not passed by creeping)."""
+    walk_max_lateral_speed: float = nonneg(0.15)
+    """Walking: the mean |lateral speed| is at most this [m/s]: half the slowest walking command judged
+    (0.3 m/s), a fixed bound as a sideways drift does not scale with the command."""
+    walk_max_yaw_rate: float = nonneg(0.3)
+    """Walking: the mean |yaw rate| is at most this [rad/s], the slowest turn the policies train for (turning
+    commands of 0.3–1 rad/s): a robot yawing faster turns instead of walking ahead."""
+    turn_min_fraction: float = fraction(0.5)
+    """Turning in place at ω: the mean yaw rate has the sign of ω and at least this share of |ω|."""
+    stand_max_speed: float = nonneg(0.1)
+    """Standing: the mean planar speed |(v_x, v_y)| is at most this [m/s]."""
+    stand_max_yaw_rate: float = nonneg(0.2)
+    """Standing: the mean |yaw rate| is at most this [rad/s]."""
 
 
 @dataclass
-class RolloutConfig:
+class StatsConfig:
+    """The intervals over seeds beside the Student-t ones (``legged_design.analysis.stats``), in the velocity,
+    payload and COT comparisons."""
+
+    bootstrap_resamples: int = count(10000)
+    """Resamples of the seed pairs in the paired bootstrap."""
+    bootstrap_seed: int = integer(0, lo=0)
+    """Seed of the bootstrap's generator: the same draws, so the same interval, on every run."""
+
+
+@dataclass
+class EpisodesConfig:
+    """How a protocol runs a policy: how many robots per judged cell, how long it settles, how long it is measured.
+    Every evaluation protocol derives from it and states only the sizes in which it differs."""
+
     num_envs: int = count(50)
+    """Robots per judged cell (a command, or a command at one mass)."""
     duration_s: float = positive(10.0)
+    """Measured window [s]."""
+    settle_s: float = nonneg(2.0)
+    """Settling before the window [s]; a robot that falls while settling counts as fallen."""
+
+
+@dataclass
+class RolloutConfig(EpisodesConfig):
     settle_s: float = nonneg(1.0)
     masses: list[float] = mass_list([0.0, 0.5, 1.0, 2.0, 3.0])
     """Added base masses [kg] recorded, each with its own fine-tuned policy. +0.5 kg first: no policy without a
@@ -59,8 +103,8 @@ class RolloutConfig:
     """N > 0: one policy per added mass, fine-tuned N iterations at that fixed mass, each from the next lighter
     mass's policy (``rollouts/policy_mass_<m>/``); 0: record the trained policy at every mass."""
     fine_tune_rounds: int = count(2)
-    """With ``selection.enabled``: a per-mass fine-tune whose selection finds no checkpoint within
-    ``task.max_fall_rate`` on ``selection_commands`` trains on for another ``fine_tune_iterations``, up to this
+    """With ``selection.enabled``: a per-mass fine-tune whose selection finds no checkpoint passing
+    ``selection_commands`` (by the task definition, ``task``) trains on for another ``fine_tune_iterations``, up to this
     many rounds in all (the selection then judges every round's checkpoints). A heavier mass starts from a
     policy that falls there at first; its recovery within one round varies with the seed."""
     spring_continuation: bool = True
@@ -80,11 +124,9 @@ class RolloutConfig:
 
 
 @dataclass
-class VelocityConfig:
+class VelocityConfig(EpisodesConfig):
     num_envs: int = count(20)
     """Robots per command."""
-    duration_s: float = positive(10.0)
-    settle_s: float = nonneg(2.0)
     v_min: float = number(0.0)
     v_max: float = number(4.0)
     """The retraining curriculum's ceiling; a maximum at the top command is flagged as censored."""
@@ -99,25 +141,21 @@ class VelocityConfig:
 
 
 @dataclass
-class CotConfig:
-    num_envs: int = count(50)
-    duration_s: float = positive(10.0)
-    settle_s: float = nonneg(2.0)
+class CotConfig(EpisodesConfig):
     velocities: list[float] = _field([0.25, 0.5, 0.75, 1.0], Check(lo=0.0, lo_open=True, min_length=1))
     masses: list[float] = mass_list([0.5 * i for i in range(7)])
-    """Added base masses [kg] (default 0, 0.5, ..., 3). A seed walks at a (velocity, mass) pair when at most
-    ``task.max_fall_rate`` of its robots fall; a variant has a COT there when at least half of its seeds walk
-    (mean and CI over those): a COT of the few robots that stay up describes a gait the policy does not have."""
+    """Added base masses [kg] (default 0, 0.5, ..., 3). A seed walks at a (velocity, mass) pair when it does the
+    walking task there (``task``: at most ``task.max_fall_rate`` of its robots fall, the others walk at the
+    commanded speed, straight); a variant has a COT there when at least half of its seeds walk (mean and CI over
+    those): a COT of the few robots that stay up describes a gait the policy does not have."""
 
 
 @dataclass
-class PayloadConfig:
+class PayloadConfig(EpisodesConfig):
     """Payload capacity of the retrained policies (``legged_design.analysis.payload``)."""
 
     num_envs: int = count(20)
     """Robots per (command, mass) pair."""
-    duration_s: float = positive(10.0)
-    settle_s: float = nonneg(2.0)
     max_mass: float = nonneg(4.0)
     """Heaviest added base mass of the grid [kg]."""
     mass_step: float = positive(0.5)

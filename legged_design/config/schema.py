@@ -41,6 +41,7 @@ from legged_design.config.evaluation import (
     PayloadConfig,
     RolloutConfig,
     StaticsConfig,
+    StatsConfig,
     TaskConfig,
     VelocityConfig,
 )
@@ -57,9 +58,9 @@ __all__ = [
     "AlgorithmConfig", "CodesignConfig", "CommandRangesConfig", "CommandsConfig", "Config", "ControlConfig",
     "CotConfig", "DesignConfig", "DesignRandConfig", "DomainRandConfig", "EnvConfig", "InitConfig", "ModelConfig",
     "ObsTermConfig", "ObservationsConfig", "PayloadConfig", "PlayConfig", "RetrainConfig", "RewardsConfig",
-    "RobotConfig", "RolloutConfig", "SelectionConfig", "SimConfig", "SpringConfig", "StaticsConfig", "TaskConfig",
-    "TerminationsConfig", "TrainConfig", "VelocityConfig", "check_config", "check_known_keys", "evaluation_protocol",
-    "motor_torque_limit", "recording_torque_limit",
+    "RobotConfig", "RolloutConfig", "SelectionConfig", "SimConfig", "SpringConfig", "StaticsConfig", "StatsConfig",
+    "TaskConfig", "TerminationsConfig", "TrainConfig", "VelocityConfig", "check_config", "check_known_keys",
+    "evaluation_protocol", "motor_torque_limit", "recording_torque_limit",
 ]
 
 
@@ -95,6 +96,7 @@ class Config:
     rewards: RewardsConfig = field(default_factory=RewardsConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
+    stats: StatsConfig = field(default_factory=StatsConfig)
     selection: SelectionConfig = field(default_factory=SelectionConfig)
     play: PlayConfig = field(default_factory=PlayConfig)
     rollout: RolloutConfig = field(default_factory=RolloutConfig)
@@ -110,13 +112,14 @@ class Config:
 
 
 def evaluation_protocol(cfg: Any, section: str) -> Any:
-    """The protocol of an evaluation (``cfg.<section>``: velocity, cot, payload, selection) with the task's bound
-    on falls (``task.max_fall_rate``) as its ``max_fall_rate``: what a sweep of a policy depends on, in one node
-    (the sweep caches key on it)."""
+    """The protocol of an evaluation (``cfg.<section>``: velocity, cot, payload, selection) with the task
+    definition it judges by: the whole ``task`` node as ``task`` and its bound on falls (``task.max_fall_rate``)
+    as ``max_fall_rate``. What a sweep of a policy depends on, in one node (the sweep caches key on it)."""
     from omegaconf import OmegaConf
 
     node = OmegaConf.create(OmegaConf.to_container(cfg[section], resolve=True))
     node.max_fall_rate = float(cfg.task.max_fall_rate)
+    node.task = OmegaConf.to_container(cfg.task, resolve=True)
     return node
 
 

@@ -21,9 +21,13 @@ from legged_design.config.checks import (
     relation,
 )
 from legged_design.config.commands import COMMAND_NAMES
+from legged_design.config.evaluation import EpisodesConfig
 
-#: Variants of the retraining.
-VARIANTS: tuple[str, ...] = ("pea", "baseline")
+#: Variants of the retraining: with the design's spring, and without it, drawing every payload uniformly
+#: (``baseline``) or on per-robot payload levels (``baseline_levels``).
+VARIANTS: tuple[str, ...] = ("pea", "baseline", "baseline_levels")
+#: The variants without a spring: each is compared with ``pea``.
+NO_SPRING_VARIANTS: tuple[str, ...] = ("baseline", "baseline_levels")
 
 
 def widths(default: list[int]) -> Any:
@@ -90,19 +94,17 @@ class TrainConfig:
 
 
 @dataclass
-class SelectionConfig:
+class SelectionConfig(EpisodesConfig):
     """Which checkpoint of a finished training run later stages use (``legged_design.analysis.selection``)."""
 
     enabled: bool = True
-    """Judge the last ``max_candidates`` checkpoints on held-out episodes and keep the latest that meets
-    ``task.max_fall_rate`` on every command; off: the newest checkpoint."""
+    """Judge the last ``max_candidates`` checkpoints on held-out episodes and keep the latest that passes every
+    command at every judged mass by the task definition (``task``); off: the newest checkpoint."""
     commands: list[str] = choice(["walk_0.3", "stand", "turn_0.5"], COMMAND_NAMES)
     """Commands judged (names of ``legged_design.config.commands.EVAL_COMMANDS``)."""
     added_mass: float = nonneg(0.0)
-    """Added base mass [kg] of the judgement, unless the run trained at one fixed mass (then that one)."""
-    num_envs: int = count(50)
-    """Robots per command."""
-    duration_s: float = positive(10.0)
+    """The light added base mass [kg] of the judgement, judged beside ``retrain.design_mass`` (both clipped to the
+    top of the run's training range), unless the run trained at one fixed mass (then that one alone)."""
     settle_s: float = nonneg(1.0)
     max_candidates: int = count(4)
     """Trained checkpoints judged (the last ones); a fine-tune's initial weights are judged after them when
@@ -112,12 +114,9 @@ class SelectionConfig:
 
 
 @dataclass
-class PlayConfig:
+class PlayConfig(EpisodesConfig):
     stage: str = choice("train", ("train", "retrain"))
     """Which trained policy to evaluate: ``train`` or ``retrain``."""
-    num_envs: int = count(50)
-    duration_s: float = positive(10.0)
-    settle_s: float = nonneg(2.0)
     commands: list[list[float]] = _field([[0.3, 0.0, 0.0], [0.6, 0.0, 0.0], [0.0, 0.0, 0.5]],
                                          Check(row_length=3, min_length=1))
     """(vx, vy, yaw rate) commands evaluated one after the other."""
@@ -137,7 +136,9 @@ class RetrainConfig:
     theta_file: str = ""
     """An explicit design file instead of ``design/<mass>/theta.json``."""
     variants: list[str] = choice(["pea", "baseline"], VARIANTS)
-    """``pea`` (control type S with the design's spring) and ``baseline`` (same recipe, no spring)."""
+    """``pea`` (control type S with the design's spring), ``baseline`` (same recipe, no spring) and, selectable,
+    ``baseline_levels`` (no spring, per-robot payload levels: each robot trains at the load it carries, whatever
+    ``mass_curriculum`` says). The default leaves the third out for time; the comparisons take any set."""
     seeds: list[int] = seeds([0, 1, 2])
     max_iterations: int = count(200)
     max_lin_vel_x: float = positive(4.0)

@@ -1,4 +1,4 @@
-"""Stage ``retrain``: train with the optimal springs (control type S) and, as the fair baseline, the same recipe
+"""Stage ``retrain``: train with the optimal springs (control type S) and, as the fair baselines, the same recipe
 without springs.
 
 For each seed of ``retrain.seeds`` and each variant of ``retrain.variants``
@@ -6,9 +6,11 @@ For each seed of ``retrain.seeds`` and each variant of ``retrain.variants``
 
 - ``pea``: control type S — the motor runs the training stage's law (T as in the paper, or P) and the design's
   spring τ_spring = −K (q − q0) acts on the measured joint angle; the motor limit applies to the motor alone;
-- ``baseline``: the same law, no spring.
+- ``baseline``: the same law, no spring;
+- ``baseline_levels`` (selectable, not in the default list): no spring, on per-robot payload levels, so that
+  each robot trains at the load it carries.
 
-Both use the same seeds and budget, added base mass randomised up to ``retrain.design_mass`` or the trained range's
+All use the same seeds and budget, added base mass randomised up to ``retrain.design_mass`` or the trained range's
 top, whichever is heavier (with its curriculum; per-robot levels start spread over the whole range when fine-tuning),
 and the command curriculum pushing the forward range up to ``retrain.max_lin_vel_x``. Runs go to
 ``<run_dir>/retrain/<variant>_s<seed>/`` (each resumable like ``train``).
@@ -39,7 +41,7 @@ def run_retraining(cfg: DictConfig) -> dict[str, Any]:
 
 @stage_main
 def main(cfg: DictConfig) -> None:
-    """Retrain with the designed springs and the no-spring baseline: ``python -m legged_design.stages.retrain``."""
+    """Retrain with the designed springs and the no-spring variants: ``python -m legged_design.stages.retrain``."""
     run_retraining(cfg)
 
 

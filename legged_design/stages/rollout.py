@@ -7,7 +7,8 @@ or above the real limit is reported.
 
 With ``rollout.fine_tune_iterations`` > 0 each mass gets its own policy, fine-tuned at that fixed mass from the
 next lighter mass's policy (``rollouts/policy_mass_<m>/``); with selection on, a fine-tune none of whose
-checkpoints walks within ``task.max_fall_rate`` trains on, up to ``rollout.fine_tune_rounds`` rounds.
+checkpoints passes its commands by the task definition (``task``) trains on, up to ``rollout.fine_tune_rounds``
+rounds.
 With ``rollout.spring_continuation`` as well, every mass after the lightest positive one is fine-tuned and recorded
 **with the spring designed for the next lighter mass** (its replay BO runs here first): in the crouched gait a
 policy learns, the motors alone cannot hold single support much beyond +1 kg (``make statics``), so without a

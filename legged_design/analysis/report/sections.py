@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import json
+import math
 import re
+from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
+from legged_design.analysis.report.document import ReportDoc
 from legged_design.analysis.report.registry import SectionContext, report_section
 from legged_design.rl import SELECTION_FILE
 
@@ -47,9 +51,10 @@ def training(ctx: SectionContext) -> None:
 
 @report_section("root", f"**/{SELECTION_FILE}", order=11, heading=(3, "Which checkpoint each policy uses"))
 def checkpoint_selection(ctx: SectionContext) -> None:
-    ctx.doc.p("Judged on held-out episodes (README, 'Which checkpoint a stage loads'): the latest candidate with "
-              "at most the bound of falls on every command, else the one that falls least; a fine-tune's initial "
-              "weights are judged last.")
+    ctx.doc.p("Judged on held-out episodes (README, 'Which checkpoint a stage loads') at 0 kg and the design mass "
+              "(clipped to the range the run trained over; a fixed-mass run at its mass) by the task definition: "
+              "the latest candidate passing every command at every judged mass, else the one with the fewest "
+              "failures, then the lowest worst fall rate; a fine-tune's initial weights are judged last.")
     rows = []
     for sel in ctx.files:
         k = json.loads(sel.read_text())
@@ -58,10 +63,16 @@ def checkpoint_selection(ctx: SectionContext) -> None:
         if "source" in chosen:  # a fine-tune that kept its initial weights: say whose they are
             src = Path(chosen["source"])
             uses += f" (initial: {src.parent.name}/{src.name})"
-        rows.append([str(sel.parent.relative_to(ctx.paths.root)), k["protocol"]["added_mass"], uses,
+        masses = k["protocol"].get("masses", [k["protocol"]["added_mass"]])
+        passing = f"{chosen['cells'] - chosen['failures']} / {chosen['cells']}" if "failures" in chosen else None
+        failing = [f"{c} at +{float(m):g} kg: {j['why_fails']}" for m, per in chosen.get("judged", {}).items()
+                   for c, j in per.items() if not j["passes"]]
+        rows.append([str(sel.parent.relative_to(ctx.paths.root)), ", ".join(f"{float(m):g}" for m in masses), uses,
                      k["newest"], "yes" if k["meets_rule"] else "no",
-                     ", ".join(f"{c} {f:.0%}" for c, f in chosen["fall_rate"].items())])
-    ctx.doc.table(["policy", "judged at [kg]", "uses", "newest", "meets the bound", "falls of the one used"], rows)
+                     ", ".join(f"{c} {f:.0%}" for c, f in chosen["fall_rate"].items()), passing,
+                     "; ".join(failing[:2]) + (f"; +{len(failing) - 2} more" if len(failing) > 2 else "")])
+    ctx.doc.table(["policy", "judged at [kg]", "uses", "newest", "passes every command", "worst falls of the one used",
+                   "cells passed", "why it fails"], rows)
 
 
 @report_section("train", "eval.json", order=12, heading=(3, "Walking evaluation (Fig. 2–5)"))
@@ -127,23 +138,83 @@ def optimiser_comparison(ctx: SectionContext) -> None:
         doc.figure(fig, "Best J vs evaluations (median, quartiles over seeds)")
 
 
+#: Order of the variants in the comparison tables: the no-spring ones first, PEA last.
+VARIANT_ORDER = ("baseline", "baseline_levels", "pea")
+
+
+def _variants(present: Iterable[str]) -> list[str]:
+    keys = set(present)
+    return [v for v in VARIANT_ORDER if v in keys]
+
+
+def _interval(ci: list[float] | None) -> str | None:
+    """``[low, high]`` for a table cell, None (shown –) without a finite interval."""
+    if not ci or any(x is None or not math.isfinite(x) for x in ci):
+        return None
+    return f"[{ci[0]:.3g}, {ci[1]:.3g}]"
+
+
+def _percent(x: float | None) -> str:
+    return "–" if x is None or not math.isfinite(x) else f"{x:.1f} %"
+
+
+def _versus_table(doc: ReportDoc, rows: list[list[Any]], first: str) -> None:
+    """PEA against each no-spring variant: the Student-t figures, the paired bootstrap and P(PEA > it)."""
+    doc.table([first, "PEA against", "Student t 95 %", "mean difference", "bootstrap 95 % CI",
+               "ratio: bootstrap 95 % CI", "P(PEA > it)"], rows)
+
+
+def _versus_row(key: Any, other: str, c: dict[str, Any], t_text: str) -> list[Any]:
+    b = c.get("bootstrap_ci95", {})
+    return [key, other, t_text, b.get("mean_difference"), _interval(b.get("difference_ci95")),
+            _interval(b.get("ratio_ci95")), c.get("probability_of_improvement")]
+
+
+def _headline_note(doc: ReportDoc, result: dict[str, Any]) -> None:
+    head = result.get("headline_baseline")
+    if head:
+        doc.p(f"Headline comparison (the figures above) against {head['variant']}: {head.get('basis', '')}.")
+
+
 @report_section("eval", "velocity.json", order=40, heading=(2, "4. Maximum forward velocity, PEA vs baseline"),
                 missing=("velocity protocol", "make velocity"))
 def max_velocity(ctx: SectionContext) -> None:
     vel, doc = ctx.data, ctx.doc
+    variants = _variants(vel["table"][0]) if vel["table"] else []
     rows = []
     for r in vel["table"]:
         row = [r["added_mass"]]
-        for v in ("baseline", "pea"):
-            row += [r.get(v, {}).get("max_velocity_mean"), r.get(v, {}).get("ci95"), r.get(v, {}).get("seeds")]
+        for v in variants:
+            row += [r[v].get("max_velocity_mean"), r[v].get("ci95"), r[v].get("seeds")]
         paired = r.get("gain_percent_paired", {})
         rows.append(row + [r.get("gain_percent"), paired.get("mean"), paired.get("ci95")])
-    doc.table(["mass [kg]", "baseline [m/s]", "± 95 %", "seeds", "PEA [m/s]", "± 95 %", "seeds", "gain %",
-               "paired gain %", "± 95 %"], rows)
-    censored = sum(r.get(v, {}).get("censored_seeds", 0) for r in vel["table"] for v in ("baseline", "pea"))
+    header = ["mass [kg]"]
+    for v in variants:
+        header += [f"{'PEA' if v == 'pea' else v} [m/s]", "± 95 %", "seeds"]
+    doc.table(header + ["gain %", "paired gain %", "± 95 %"], rows)
+    doc.p("Maximum velocity by the task definition: the mean v_x at the fastest command up to which every command "
+          "from the first positive one is walked (at most the bound of falls, and the robots that stay up within "
+          "the speed tolerance of the command, straight).")
+    if any("falls_only" in r.get(v, {}) for r in vel["table"] for v in variants):
+        doc.p("Beside it, the falls-only maximum: the highest mean v_x among commands within the bound of falls, "
+              "whatever the commands between do:")
+        doc.table(["mass [kg]", *[f"{v}: task [m/s]" for v in variants], *[f"{v}: falls only [m/s]" for v in variants]],
+                  [[r["added_mass"], *[r[v]["max_velocity_mean"] for v in variants],
+                    *[r[v].get("falls_only", {}).get("max_velocity_mean") for v in variants]] for r in vel["table"]])
+    versus = [_versus_row(r["added_mass"], other, c, f"gain {_percent(c['gain_percent'])}, ratio "
+                          f"{_interval(c['log_ratio_paired']['ratio_ci95']) or '–'}")
+              for r in vel["table"] for other, c in r.get("versus", {}).items()]
+    if versus:
+        _versus_table(doc, versus, "mass [kg]")
+        _headline_note(doc, vel)
+    censored = sum(r.get(v, {}).get("censored_seeds", 0) for r in vel["table"] for v in variants)
     if censored:
         doc.p(f"Warning: {censored} policy sweeps still walked at the top command "
               f"{vel['protocol']['v_max']} m/s; their maxima are lower bounds (raise velocity.v_max).")
+    beyond = sum(r.get(v, {}).get("censored_by_curriculum_seeds", 0) for r in vel["table"] for v in variants)
+    if beyond:
+        doc.p(f"Note: {beyond} policy sweeps reached their maximum at a command above the top of the forward range "
+              "their speed curriculum reached (censored_by_curriculum).")
     p = vel["paper"]
     doc.p(f"Paper: {p['baseline_m_s']} → {p['pea_m_s']} m/s (+{p['gain_percent']} %), the baseline at no added "
           "mass, the PEA policy's mass not stated; converged curriculum velocities after 10 000 iterations. "
@@ -158,14 +229,28 @@ def payload_capacity(ctx: SectionContext) -> None:
     commands = payload["protocol"]["commands"]
     rows = []
     for variant, v in payload["variants"].items():
-        rows.append([variant, v["capacity_kg"]["mean"], v["capacity_kg"]["ci95"], v["capacity_kg"]["seeds"]]
-                    + [v["per_command"][c]["capacity_kg"]["mean"] for c in commands])
-    doc.table(["variant", "capacity [kg]", "± 95 %", "seeds", *[f"{c} [kg]" for c in commands]], rows)
+        falls = v.get("capacity_falls_only_kg", {})
+        rows.append([variant, v["capacity_kg"]["mean"], v["capacity_kg"]["ci95"], v["capacity_kg"]["seeds"],
+                     falls.get("mean")] + [v["per_command"][c]["capacity_kg"]["mean"] for c in commands]
+                    + [v["per_command"][c].get("capacity_falls_only_kg", {}).get("mean") for c in commands])
+    doc.table(["variant", "capacity [kg]", "± 95 %", "seeds", "falls only [kg]", *[f"{c} [kg]" for c in commands],
+               *[f"{c}, falls only [kg]" for c in commands]], rows)
     proto = payload["protocol"]
-    doc.p(f"Capacity: the largest added mass up to which at most {100 * proto['max_fall_rate']:g} % of "
-          f"{proto['num_envs']} robots fall, for each of {', '.join(proto['required'])}; design mass "
+    doc.p(f"Capacity: the largest added mass up to which every lighter mass passes each of "
+          f"{', '.join(proto['required'])} by the task definition (at most {100 * proto['max_fall_rate']:g} % of "
+          f"{proto['num_envs']} robots fall, and the others stand still, walk at the commanded speed or turn the "
+          f"commanded way); falls only: by the bound of falls alone. Design mass "
           f"{payload['design_mass']:g} kg.")
-    doc.figure(ctx.paths.eval / "payload.png", "Fall rate against added mass per command (PEA solid, baseline dashed)")
+    versus = []
+    for other, c in payload.get("versus", {}).items():
+        d = c["pea_minus_baseline_kg"]
+        ratio = _interval(c["pea_over_baseline"]["ratio_ci95"]) or "–"
+        t_text = f"{d['mean']:+.2f} kg {_interval(d['ci95']) or '–'}, ratio {ratio}"
+        versus.append(_versus_row("overall", other, c, t_text))
+    if versus:
+        _versus_table(doc, versus, "capacity")
+        _headline_note(doc, payload)
+    doc.figure(ctx.paths.eval / "payload.png", "Fall rate against added mass per command (PEA solid, no spring dashed)")
 
 
 @report_section("eval", "statics.json", order=46, missing=("quasi-static ceiling", "make statics"))
@@ -177,8 +262,14 @@ def statics_ceiling(ctx: SectionContext) -> None:
                 missing=("cost of transport", "make cot"))
 def cost_of_transport(ctx: SectionContext) -> None:
     cot = ctx.data
-    ctx.doc.p(f"Turning points (lowest mass from which PEA stays below the baseline) per velocity: "
-              f"{json.dumps(cot['turning_points'])}; paper: {json.dumps(cot['paper_turning_points'])}.")
+    head = cot.get("headline_baseline", {}).get("variant", "baseline")
+    ctx.doc.p(f"Turning points (lowest mass from which PEA stays below {head}) per velocity: "
+              f"{json.dumps(cot['turning_points'])}; paper: {json.dumps(cot['paper_turning_points'])}. A seed counts "
+              "at a (velocity, mass) pair where it does the walking task there (the bound of falls, and the robots "
+              "that stay up walk at the commanded speed, straight).")
+    for other, tps in cot.get("turning_points_versus", {}).items():
+        if other != head:
+            ctx.doc.p(f"Against {other}: {json.dumps(tps)}.")
     ctx.doc.figure(ctx.paths.eval / "cot.png", "COT, positive COT and electrical COT against added mass")
 
 
