@@ -43,9 +43,6 @@ from legged_design.config.commands import EVAL_COMMANDS
 from legged_design.config.evaluation import StatsConfig
 from legged_design.errors import ConfigError
 
-#: Command name -> (vx, vy, yaw rate): the one registry of named evaluation commands.
-COMMANDS = EVAL_COMMANDS
-
 
 def largest_passing_mass(masses: Sequence[float], passes: Sequence[bool]) -> float | None:
     """Largest mass of the grid (read in increasing mass) up to which every mass passes; None when the lightest
@@ -119,11 +116,11 @@ CACHE_FILE = "payload_sweep.json"
 
 
 def check_commands(commands: Sequence[str], required: Sequence[str]) -> None:
-    """Refuse commands :data:`COMMANDS` does not know, and required commands that are not swept."""
-    unknown = sorted(set(commands) - set(COMMANDS))
+    """Refuse commands :data:`EVAL_COMMANDS` does not know, and required commands that are not swept."""
+    unknown = sorted(set(commands) - set(EVAL_COMMANDS))
     if unknown or not set(required) <= set(commands):
         raise ConfigError(f"payload.commands {list(commands)} / payload.required {list(required)}: "
-                          f"commands must be among {', '.join(COMMANDS)} and required ones among the commands")
+                          f"commands must be among {', '.join(EVAL_COMMANDS)} and required ones among the commands")
 
 
 def policy_payload(train_dir: Path, pc: Any, torch_threads: int = 0) -> dict[str, Any]:
@@ -147,7 +144,7 @@ def measure_payload(train_dir: Path, checkpoint: Path, pc: Any, torch_threads: i
     cfg = load_train_config(train_dir)
     set_torch_threads(torch_threads)
     check_commands(list(pc.commands), list(pc.required))
-    commands = {name: COMMANDS[name] for name in pc.commands}
+    commands = {name: EVAL_COMMANDS[name] for name in pc.commands}
     masses = mass_grid(float(pc.max_mass), float(pc.mass_step))
     n = int(pc.num_envs)
     env, policy = batched_policy(cfg, checkpoint, n * len(commands) * len(masses), pc.duration_s + pc.settle_s)

@@ -35,8 +35,8 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from legged_design.analysis.payload import COMMANDS
 from legged_design.analysis.task import task_cell, why_fails
+from legged_design.config.commands import EVAL_COMMANDS
 from legged_design.config.saved import load_saved_config
 from legged_design.errors import ConfigError
 from legged_design.jsonio import write_json
@@ -54,7 +54,7 @@ def judge(cells: Mapping[str, Mapping[str, Mapping[str, Any]]], task: Any) -> di
     for mass, per_command in cells.items():
         judged[mass] = {}
         for name, cell in per_command.items():
-            why = why_fails(cell, COMMANDS[name], task)
+            why = why_fails(cell, EVAL_COMMANDS[name], task)
             judged[mass][name] = {**cell, "passes": why is None, "why_fails": why}
             failures += why is not None
             fall = cell.get("fall_rate")
@@ -96,9 +96,9 @@ def selection_mass(train_cfg: DictConfig) -> float:
 
 def protocol(train_cfg: DictConfig) -> dict[str, Any]:
     s = train_cfg.selection
-    unknown = [c for c in s.commands if c not in COMMANDS]
+    unknown = [c for c in s.commands if c not in EVAL_COMMANDS]
     if unknown or not s.commands:
-        raise ConfigError(f"selection.commands {list(s.commands)}: give names among {sorted(COMMANDS)}")
+        raise ConfigError(f"selection.commands {list(s.commands)}: give names among {sorted(EVAL_COMMANDS)}")
     masses = judged_masses(train_cfg)
     return {"commands": list(s.commands), "added_mass": masses[0], "masses": masses, "num_envs": int(s.num_envs),
             "duration_s": float(s.duration_s), "settle_s": float(s.settle_s),
@@ -165,7 +165,7 @@ def select_checkpoint(train_cfg: DictConfig, log_dir: Path, stage: str) -> Path:
     judge_cfg = eval_config(train_cfg, n * len(pairs), proto["duration_s"] + proto["settle_s"])
     judge_cfg.seed = proto["seed"]
     env = LeggedEnv(judge_cfg)
-    command = np.repeat(np.asarray([COMMANDS[c] for _, c in pairs], dtype=np.float64), n, axis=0)
+    command = np.repeat(np.asarray([EVAL_COMMANDS[c] for _, c in pairs], dtype=np.float64), n, axis=0)
     mass = np.repeat([m for m, _ in pairs], n)
     at = "/".join(f"+{m:g}" for m in masses)
     for cand in reversed(cands):

@@ -1,7 +1,7 @@
 """The run report: its document builder (:mod:`.document`), the section registry (:mod:`.registry`) and the
 sections of the pipeline's result files (:mod:`.sections`, registered on import of this package)."""
 
-from legged_design.analysis.report import sections as _sections  # noqa: F401 - registers the built-in sections
+import legged_design.analysis.report.sections  # noqa: F401 - registers the built-in sections
 from legged_design.analysis.report.document import ReportDoc
 from legged_design.analysis.report.registry import (
     SECTIONS,
