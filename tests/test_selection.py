@@ -34,6 +34,8 @@ TASK = {"max_fall_rate": BOUND, "walk_speed_tolerance": 0.5, "walk_min_speed": 0
 #: the newest candidate meets the rule at once (judged at 0 kg alone: the design mass set to 0).
 LENIENT = ("task.max_fall_rate=1.0", "selection.commands=[stand]", "task.stand_max_speed=100",
            "task.stand_max_yaw_rate=100", "retrain.design_mass=0.0")
+#: A task no robot does: standing at exactly zero planar speed (a valid setting, so every candidate is judged).
+UNMET = ("task.max_fall_rate=0.0", "task.stand_max_speed=0.0")
 
 
 def cand(iteration: int, **falls: float) -> dict:
@@ -170,8 +172,8 @@ def test_a_fine_tune_offers_its_initial_weights_judged_last_when_they_fit_its_ne
     other = make_cfg(*judge, "train.actor.hidden_dims=[8]")
     with_init = fixed_mass_fine_tune_config(other, 0.0, init, 2)
     assert initial_candidate(with_init) is None  # another network: the initial weights cannot be loaded as they are
-    # no candidate meets a negative bound: all are judged, the initial weights last
-    c = fixed_mass_fine_tune_config(make_cfg(*judge, "task.max_fall_rate=-1.0"), 0.0, init, 2)
+    # no candidate stands at exactly zero speed: all are judged, the initial weights last
+    c = fixed_mass_fine_tune_config(make_cfg(*judge, *UNMET), 0.0, init, 2)
     assert initial_candidate(c) == init.resolve()
     run_training(c, stage="ft")
     log_dir = Path(c.run_dir) / "ft"
@@ -213,11 +215,11 @@ def test_a_finished_run_is_judged_latest_first_and_later_stages_load_the_chosen_
 
 def test_the_selection_file_steers_resolve_checkpoint_until_the_run_is_trained_further(make_cfg):
     cfg = make_cfg("selection.enabled=true", "selection.num_envs=2", "selection.duration_s=0.2",
-                   "selection.settle_s=0.1", "task.max_fall_rate=-1.0", "train.max_iterations=3")
+                   "selection.settle_s=0.1", *UNMET, "train.max_iterations=3")
     run_training(cfg)
     log_dir = Path(cfg.run_dir) / "train"
     kept = json.loads((log_dir / SELECTION_FILE).read_text())
-    # no candidate meets a negative bound: every one is judged and the least falling is kept
+    # no candidate meets the unmet task: every one is judged and the one failing least is kept
     assert all("fall_rate" in c for c in kept["candidates"]) and not kept["meets_rule"]
     chosen = log_dir / kept["checkpoint"]
     assert resolve_checkpoint("", log_dir, "train") == chosen
