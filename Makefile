@@ -28,7 +28,7 @@ RUN := $(PY) -m legged_design.stages
 OVR := name=$(NAME) preset=$(PRESET) sim.backend=$(SIM) $(ARGS)
 
 .PHONY: help install test test-all test-slow lint bench bench-env bench-train gpu-check bench-objective compare-rewards train train-conditioned conditioned-map play eval-walk tensorboard \
-        rollout optimize compare-optimizers bo-recovery retrain velocity cot payload statics closed-loop codesign-loop codesign report report-check pipeline headline clean-runs
+        rollout optimize compare-optimizers bo-recovery retrain velocity cot payload budget statics closed-loop codesign-loop codesign report report-check pipeline headline clean-runs
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-20s %s\n", $$1, $$2}'
@@ -112,6 +112,9 @@ cot: $(PY)  ## cost of transport over velocities and masses -> runs/$(NAME)/eval
 
 payload: $(PY)  ## payload capacity of the retrained policies, PEA vs baseline -> runs/$(NAME)/eval/payload.json
 	$(RUN).payload $(OVR)
+
+budget: $(PY)  ## capacity and maximum velocity of every kept retraining checkpoint against iterations, PEA vs each no-spring variant -> runs/$(NAME)/eval/budget.json
+	$(RUN).budget $(OVR)
 
 statics: $(PY)  ## least motor torque that holds a stance per added mass, no spring vs design -> runs/$(NAME)/eval/statics.json
 	$(RUN).statics $(OVR)

@@ -307,3 +307,29 @@ def test_the_codesign_comparison_fine_tunes_on_the_held_out_seed_and_a_rerun_reu
     assert kept.stat().st_mtime_ns == stamp
     assert {p: p.stat().st_mtime_ns for p in ft.glob("model_*.pt")} == checkpoint  # no second fine-tune
     assert again["methods"]["replay"]["per_seed"] == replay["per_seed"]
+
+
+def test_the_budget_curves_measure_each_kept_checkpoint_with_the_payload_and_velocity_protocols(tiny_run, capsys):
+    from legged_design.stages.budget import evaluate_budget
+
+    cfg = tiny_run("budget.every=1")
+    root = Path(cfg.run_dir)
+    result = evaluate_budget(cfg)
+    saved = json.loads((root / "eval" / "budget.json").read_text())
+    assert set(saved["runs"]) == RUNS and (root / "eval" / "budget.png").is_file()
+    # retrain.max_iterations=1 in tiny: one checkpoint per run, model_0, after one update
+    assert saved["budgets"] == [1]
+    for name in RUNS:
+        point = saved["runs"][name]["1"]
+        kept = json.loads((root / "retrain" / name / "budget" / "model_0.json").read_text())["result"]
+        assert point == kept and point["checkpoint"].endswith("model_0.pt")
+        # the same definitions as the payload and velocity stages: a capacity on the grid, a velocity >= 0
+        assert point["capacity_kg"] in (None, 0.0, 0.25, 0.5)
+        assert set(point["max_velocity"]) == {"0.0", str(DESIGN_MASS)}
+        assert all(v["max_velocity"] >= 0.0 for v in point["max_velocity"].values())
+    row = saved["metrics"]["capacity_kg"]["rows"][0]
+    assert row["pea"]["seeds"] == 1 and "baseline" in row["versus"]
+    capsys.readouterr()
+    again = evaluate_budget(cfg)["metrics"]  # NaN intervals with one seed: compare as JSON text
+    assert json.dumps(again, sort_keys=True) == json.dumps(result["metrics"], sort_keys=True)
+    assert capsys.readouterr().out.count("reusing") == len(RUNS)  # every checkpoint read back, none measured

@@ -100,6 +100,13 @@ def test_the_maximum_is_censored_by_the_sweep_top_and_by_the_curriculum_range():
     assert max_velocity(curve, TASK)["censored_by_curriculum"] is None  # no curriculum.json: unknown
 
 
+def test_a_maximum_whose_first_failing_command_was_never_trained_for_is_censored_by_the_curriculum():
+    # walked to 0.4 m/s, 0.6 m/s fails: with the curriculum at 0.5 m/s the failure lies beyond what it trained for
+    curve = [walked(0.2, 0.2), walked(0.4, 0.4), walked(0.6, 0.2)]
+    assert max_velocity(curve, TASK, curriculum_top=0.5)["censored_by_curriculum"] is True
+    assert max_velocity(curve, TASK, curriculum_top=0.6)["censored_by_curriculum"] is False  # trained for it
+
+
 def test_the_commands_run_from_v_min_to_v_max_inclusive():
     vc = OmegaConf.create({"v_min": 0.0, "v_max": 0.4, "v_step": 0.2})
     np.testing.assert_allclose(velocity_commands(vc), [0.0, 0.2, 0.4])

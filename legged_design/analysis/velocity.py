@@ -10,8 +10,10 @@ definition (:mod:`legged_design.analysis.task`): from the first positive command
 which every command is walked (few enough falls, and the robots that stay up walk at that speed, straight); the
 maximum is the mean v_x measured there (over robots that did not fall, body frame), 0 m/s when the first positive
 command fails. It is flagged ``censored_by_v_max`` when that command is the sweep's top (a faster sweep might find
-more) and ``censored_by_curriculum`` when it exceeds the top of the forward range the run's speed curriculum
-reached (``curriculum.json``: ``lin_vel_x[1]``; None without it): the policy walks faster than it ever trained for.
+more) and ``censored_by_curriculum`` when the command that ends the run (the first failing one, or the top)
+lies above the forward range the run's speed curriculum had reached when the checkpoint was written
+(:func:`curriculum_top`; None without a record): the policy failed at a speed it was never trained for, so the
+maximum measures the training budget as much as the robot.
 The falls-only maximum, the highest mean v_x among commands with at most ``max_fall_rate`` falls, stays beside it
 (``max_velocity_falls_only``, :func:`max_velocity_falls_only`). The curriculum's converged forward range (the
 paper's measure) is reported too. Seeds give mean ± 95 % CI (Student t); PEA against each no-spring variant present
@@ -26,6 +28,7 @@ real motor limits cost (``envelope_off``), beside how often the envelope bound t
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -86,7 +89,9 @@ def max_velocity(curve: Sequence[dict[str, Any]], task: Any, curriculum_top: flo
 
     ``max_velocity_command``: the command it was measured at (None when the first positive command fails);
     ``first_failure``: the first positive command that fails and why (None when none does);
-    ``censored_by_curriculum``: that command exceeds ``curriculum_top`` (None without it). The falls-only maximum
+    ``censored_by_curriculum``: the command that ends the run, the first failing one (or the sweep's top when
+    none fails), lies above ``curriculum_top``, so the policy failed at a speed it was never trained for (None
+    without it). The falls-only maximum
     (:func:`max_velocity_falls_only` at ``task.max_fall_rate``) is returned beside it.
     """
     positive = [r for r in curve if r["vx_cmd"] > 0]
@@ -99,8 +104,10 @@ def max_velocity(curve: Sequence[dict[str, Any]], task: Any, curriculum_top: flo
         "max_velocity": float(best["vx_mean"]) if best else 0.0,
         "max_velocity_command": float(best["vx_cmd"]) if best else None,
         "censored_by_v_max": best is not None and best is curve[-1],
+        # the command that ends the run (the first failing one, else the sweep's top) was never trained for
         "censored_by_curriculum": None if curriculum_top is None
-        else bool(best is not None and best["vx_cmd"] > float(curriculum_top) + 1e-9),
+        else bool(positive[min(failing, len(positive) - 1)]["vx_cmd"] > float(curriculum_top) + 1e-9)
+        if positive else False,
         "envelope_binding_at_max": best.get("motor_envelope_binding_fraction") if best else None,
         "first_failure": {"vx_cmd": float(positive[failing]["vx_cmd"]), "why_fails": why[failing]}
         if failing < len(positive) else None,
@@ -145,11 +152,40 @@ def velocity_sweep(train_dir: Path, vc: Any, torch_threads: int = 0) -> dict[str
                         lambda: measure_velocity(train_dir, checkpoint, vc, torch_threads))
 
 
-def curriculum_top(train_dir: Path) -> float | None:
-    """The top of the forward range the run's speed curriculum reached (``curriculum.json``: ``lin_vel_x[1]``,
-    written by the training at every checkpoint), None without the file."""
+def curriculum_top(train_dir: Path, checkpoint: Path | None = None) -> float | None:
+    """The top of the forward range the run's speed curriculum had reached when ``checkpoint`` was written: at a
+    ``model_<k>.pt``, :func:`curriculum_top_at` iteration k; otherwise (or without a progress record) the run's
+    last (``curriculum.json``: ``lin_vel_x[1]``, written by the training at every iteration). None without
+    either."""
+    match = re.search(r"model_(\d+)\.pt$", Path(checkpoint).name) if checkpoint is not None else None
+    if match is not None:
+        top = curriculum_top_at(train_dir, int(match.group(1)))
+        if top is not None:
+            return top
     path = Path(train_dir) / "curriculum.json"
     return float(json.loads(path.read_text())["lin_vel_x"][1]) if path.is_file() else None
+
+
+def curriculum_top_at(train_dir: str | Path, iteration: int) -> float | None:
+    """The top of the forward range the run's speed curriculum had reached at ``iteration``: the
+    ``Curriculum/max_lin_vel_x`` of the last record of ``progress.jsonl`` at or before it (the first record for an
+    iteration before the run's first). None without a record that has it."""
+    path = Path(train_dir) / "progress.jsonl"
+    if not path.is_file():
+        return None
+    value, first = None, None
+    for line in path.read_text().splitlines():
+        try:
+            record = json.loads(line)
+        except json.JSONDecodeError:
+            continue  # a line cut by a killed run
+        top = record.get("Curriculum/max_lin_vel_x")
+        if top is None:
+            continue
+        first = float(top) if first is None else first
+        if int(record["iteration"]) <= int(iteration):
+            value = float(top)
+    return value if value is not None else first
 
 
 def measure_velocity(train_dir: Path, checkpoint: Path, vc: Any, torch_threads: int = 0) -> dict[str, Any]:
@@ -159,7 +195,7 @@ def measure_velocity(train_dir: Path, checkpoint: Path, vc: Any, torch_threads: 
     commands = velocity_commands(vc)
     n = int(vc.num_envs)
     seconds = vc.duration_s + vc.settle_s
-    top = curriculum_top(train_dir)
+    top = curriculum_top(train_dir, checkpoint)
     result: dict[str, Any] = {"checkpoint": str(checkpoint), "masses": {}}
     env, policy = batched_policy(cfg, checkpoint, n * len(commands), seconds)
     for mass in vc.masses:

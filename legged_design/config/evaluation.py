@@ -170,6 +170,19 @@ class PayloadConfig(EpisodesConfig):
 
 
 @dataclass
+class BudgetConfig:
+    """The headline metrics against the training budget (``legged_design.analysis.budget_curves``): every kept
+    checkpoint of the retraining runs measured with the ``payload`` and ``velocity`` protocols."""
+
+    every: int = count(50)
+    """Iterations between the checkpoints measured (a multiple of the runs' ``train.save_interval``); the last
+    checkpoint is always measured."""
+    velocity_envelope_off: bool = False
+    """Also sweep the velocity with the motor envelope off at ``velocity.envelope_off_masses`` (doubles the cost
+    at those masses; the curves do not need it)."""
+
+
+@dataclass
 class StaticsConfig:
     """The physics ceiling of payload (``legged_design.analysis.statics``): the least peak motor torque that holds
     double and single support quasi-statically, over the admissible poses, per added base mass. The design-box

@@ -36,6 +36,7 @@ from legged_design.config.env import (
     TerminationsConfig,
 )
 from legged_design.config.evaluation import (
+    BudgetConfig,
     CodesignConfig,
     CotConfig,
     PayloadConfig,
@@ -55,7 +56,8 @@ from legged_design.config.train import (
 )
 
 __all__ = [
-    "AlgorithmConfig", "CodesignConfig", "CommandRangesConfig", "CommandsConfig", "Config", "ControlConfig",
+    "AlgorithmConfig", "BudgetConfig", "CodesignConfig", "CommandRangesConfig", "CommandsConfig", "Config",
+    "ControlConfig",
     "CotConfig", "DesignConfig", "DesignRandConfig", "DomainRandConfig", "EnvConfig", "InitConfig", "ModelConfig",
     "ObsTermConfig", "ObservationsConfig", "PayloadConfig", "PlayConfig", "RetrainConfig", "RewardsConfig",
     "RobotConfig", "RolloutConfig", "SelectionConfig", "SimConfig", "SpringConfig", "StaticsConfig", "StatsConfig",
@@ -106,6 +108,7 @@ class Config:
     cot: CotConfig = field(default_factory=CotConfig)
     statics: StaticsConfig = field(default_factory=StaticsConfig)
     payload: PayloadConfig = field(default_factory=PayloadConfig)
+    budget: BudgetConfig = field(default_factory=BudgetConfig)
     codesign: CodesignConfig = field(default_factory=CodesignConfig)
     preset: str = MISSING
     """Name of the preset that sized this run (``conf/preset/``)."""

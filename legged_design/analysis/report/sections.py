@@ -213,8 +213,9 @@ def max_velocity(ctx: SectionContext) -> None:
               f"{vel['protocol']['v_max']} m/s; their maxima are lower bounds (raise velocity.v_max).")
     beyond = sum(r.get(v, {}).get("censored_by_curriculum_seeds", 0) for r in vel["table"] for v in variants)
     if beyond:
-        doc.p(f"Note: {beyond} policy sweeps reached their maximum at a command above the top of the forward range "
-              "their speed curriculum reached (censored_by_curriculum).")
+        doc.p(f"Note: in {beyond} policy sweeps the command that ends the maximum (the first failing one) lies above "
+              "the top of the forward range the speed curriculum had reached at that checkpoint "
+              "(censored_by_curriculum): those maxima measure the training budget as much as the robot.")
     p = vel["paper"]
     doc.p(f"Paper: {p['baseline_m_s']} → {p['pea_m_s']} m/s (+{p['gain_percent']} %), the baseline at no added "
           "mass, the PEA policy's mass not stated; converged curriculum velocities after 10 000 iterations. "
@@ -251,6 +252,32 @@ def payload_capacity(ctx: SectionContext) -> None:
         _versus_table(doc, versus, "capacity")
         _headline_note(doc, payload)
     doc.figure(ctx.paths.eval / "payload.png", "Fall rate against added mass per command (PEA solid, no spring dashed)")
+
+
+@report_section("eval", "budget.json", order=47, heading=(3, "Capacity and speed against the training budget"),
+                missing=("budget curves", "make budget"))
+def budget_curves(ctx: SectionContext) -> None:
+    """The ``budget`` stage: every kept checkpoint of the retraining runs, PEA against each no-spring variant."""
+    result, doc = ctx.data, ctx.doc
+    robots = result["robots_per_cell"]
+    doc.p(f"Every {result['every']}th checkpoint and the last of each retraining run, "
+          f"{len(result['seeds'])} seeds per variant ({', '.join(result['variants'])}), {robots['payload']} robots per "
+          f"payload cell and {robots['velocity']} per velocity command; per budget PEA minus each no-spring variant "
+          "seed by seed (paired bootstrap 95 % interval, probability of improvement).")
+    rows = []
+    for metric, m in result["metrics"].items():
+        for r in m["rows"]:
+            for other, c in r.get("versus", {}).items():
+                b = c["bootstrap_ci95"]
+                rows.append([metric, r["iterations"], r["pea"]["mean"], r[other]["mean"], other,
+                             b["mean_difference"], _interval(b["difference_ci95"]), c["probability_of_improvement"]])
+    if rows:
+        doc.table(["metric", "iterations", "PEA", "no spring", "variant", "PEA − it", "bootstrap 95 % CI",
+                   "P(PEA > it)"], rows)
+    for line in result.get("statements", []):
+        doc.p(line)
+    doc.figure(ctx.paths.eval / "budget.png", "Capacity and maximum velocity against training iterations "
+               "(thin: runs; thick: mean with 95 % band; dashed: the speed curriculum's top)")
 
 
 @report_section("eval", "statics.json", order=46, missing=("quasi-static ceiling", "make statics"))
