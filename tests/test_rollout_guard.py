@@ -26,3 +26,19 @@ def test_a_falling_policy_is_refused_with_its_fall_rate_and_recorded_only_when_f
     summary = record_rollouts(cfg)
     assert path.is_file() and summary["masses"]["10.0"]["forced"] is True
     assert json.loads(path.with_suffix(".json").read_text())["forced"] is True
+
+
+def test_the_torque_quantiles_of_a_mass_use_the_valid_samples_only():
+    import numpy as np
+
+    from legged_design.design.rollout_recording import mass_summary
+
+    tau = np.zeros((2, 100, 2))
+    tau[0, :, 0], tau[0, :, 1] = 2.0, -1.0  # robot 0 stands up with 2 N·m and 1 N·m
+    valid = np.zeros((2, 100), dtype=bool)
+    valid[0] = True  # robot 1 fell before the first sample: its zeros must not pull the quantiles down
+    s = mass_summary(tau, valid, np.array([False, True]), 2.0, {})
+    assert s["torque_abs_p99_per_joint"] == [2.0, 1.0] and s["fraction_at_motor_limit"] == 0.5
+    assert s["fall_rate"] == 0.5 and s["torque_abs_max"] == 2.0
+    fell = mass_summary(tau, np.zeros((2, 100), dtype=bool), np.array([True, True]), 2.0, {})
+    assert all(np.isnan(fell["torque_abs_p99_per_joint"])) and np.isnan(fell["torque_abs_max"])

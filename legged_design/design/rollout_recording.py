@@ -127,13 +127,14 @@ def check_fall_rate(fall_rate: float, mass: float, checkpoint: Path, rc: Any) ->
 def mass_summary(tau: np.ndarray, valid: np.ndarray, fell: np.ndarray, motor_limit: float,
                  tracking: dict) -> dict[str, Any]:
     """Falls, the share of valid samples at the motor limit and the torque quantiles of one mass's motor torque
-    ``tau`` (robots, samples, joints)."""
-    t = np.abs(tau[valid])
+    ``tau`` (robots, samples, joints) over the ``valid`` samples (robots, samples) only: the samples after a fall
+    say nothing of the design's load, and with none valid every torque figure is NaN."""
+    t = np.abs(tau[valid])  # (valid samples, joints)
     return {
         "fall_rate": float(np.mean(fell)),
         "fraction_at_motor_limit": float(np.mean(t >= motor_limit - 1e-6)) if t.size else float("nan"),
-        "torque_abs_p99_per_joint": np.quantile(np.abs(np.where(valid[..., None], tau, 0.0)), 0.99,
-                                                axis=(0, 1)).tolist(),
+        "torque_abs_p99_per_joint": np.quantile(t, 0.99, axis=0).tolist() if t.size
+        else [float("nan")] * tau.shape[-1],
         "torque_abs_max": float(t.max()) if t.size else float("nan"),
         "vx_mean": tracking.get("vx_mean"),
     }
