@@ -4,7 +4,7 @@
 # dependencies installed with the project: dev,warp; drop warp to leave MuJoCo Warp out), TORCH (the torch
 # requirement installed first) and TORCH_INDEX (the index it comes from; empty: pip's configured index, which on
 # PyPI serves a CUDA build for Linux: https://download.pytorch.org/whl/cpu gives the CPU wheel, .../whl/cu128 a
-# CUDA 12.8 build). compare-optimizers also takes METHODS, SEEDS and BUDGET; headline takes HEADLINE_SEEDS;
+# CUDA 12.8 build). compare-optimizers also takes METHODS, SEEDS and BUDGET; headline takes HEADLINE_SEEDS and HEADLINE_VARIANTS;
 # gpu-check takes DEVICE (cuda:0; cpu: the shrunk check the tests run).
 PYTHON ?= python3
 VENV ?= .venv
@@ -19,6 +19,7 @@ METHODS ?= composite composite_fb saas gp random grid
 SEEDS ?= 5
 BUDGET ?= 40
 HEADLINE_SEEDS ?= [0,1,2,3,4]
+HEADLINE_VARIANTS ?= [pea,baseline,baseline_levels]
 DEVICE ?= cuda:0
 GPU_CHECK_CPU := --device cpu --num-envs 32 --env-seconds 0.5 --iterations 1 --warmup 1 --paper-iterations 2 \
   --paper-override env.num_envs=32 train.num_steps_per_env=8
@@ -26,6 +27,8 @@ TEST_WORKERS ?= 2
 PY := $(VENV)/bin/python
 RUN := $(PY) -m legged_design.stages
 OVR := name=$(NAME) preset=$(PRESET) sim.backend=$(SIM) $(ARGS)
+HEADLINE := "retrain.seeds=$(HEADLINE_SEEDS)" "retrain.variants=$(HEADLINE_VARIANTS)" velocity.num_envs=50 \
+  payload.num_envs=50 cot.num_envs=50
 
 .PHONY: help install test test-all test-slow lint bench bench-env bench-train gpu-check bench-objective compare-rewards train train-conditioned conditioned-map play eval-walk tensorboard \
         rollout optimize compare-optimizers bo-recovery retrain velocity cot payload budget statics closed-loop codesign-loop codesign report report-check pipeline headline clean-runs
@@ -137,12 +140,12 @@ report-check: $(PY)  ## render the report in headless Chromium (installed if mis
 pipeline: $(PY)  ## all stages into runs/$(NAME)/, skipping finished ones
 	$(RUN).pipeline $(OVR)
 
-headline: $(PY)  ## after pipeline: velocity gain, COT and payload capacity over HEADLINE_SEEDS seeds per variant (only new seeds are trained and swept)
-	$(RUN).retrain $(OVR) "retrain.seeds=$(HEADLINE_SEEDS)"
-	$(RUN).velocity $(OVR) "retrain.seeds=$(HEADLINE_SEEDS)"
-	$(RUN).cot $(OVR) "retrain.seeds=$(HEADLINE_SEEDS)"
-	$(RUN).payload $(OVR) "retrain.seeds=$(HEADLINE_SEEDS)"
-	$(RUN).report $(OVR) "retrain.seeds=$(HEADLINE_SEEDS)"
+headline: $(PY)  ## after pipeline: velocity, COT and payload over HEADLINE_SEEDS seeds of HEADLINE_VARIANTS, 50 robots per cell (only new runs are trained and swept)
+	$(RUN).retrain $(OVR) $(HEADLINE)
+	$(RUN).velocity $(OVR) $(HEADLINE)
+	$(RUN).cot $(OVR) $(HEADLINE)
+	$(RUN).payload $(OVR) $(HEADLINE)
+	$(RUN).report $(OVR) $(HEADLINE)
 
 clean-runs:  ## delete all outputs under runs/
 	rm -rf runs
