@@ -271,3 +271,16 @@ def test_paired_difference_pairs_every_seed_and_counts_a_failure_as_the_floor():
     assert r["mean"] == pytest.approx(0.75) and r["ci95"][0] < 0.75 < r["ci95"][1]
     # a constant difference has no spread
     assert paired_difference([2.0, 3.0], [1.0, 2.0])["ci95"] == pytest.approx([1.0, 1.0])
+
+
+def test_the_unretrained_policy_is_a_reference_row_with_pea_s_seeds_against_it():
+    runs = {"pea_s0": _sweep(1.0, 1.5, 1.0, 0.0), "pea_s1": _sweep(0.5, 0.5, 1.0, 0.0),
+            "baseline_s0": _sweep(0.5, 0.5, 0.5, 0.0), "baseline_s1": _sweep(None, None, 0.5, 0.5)}
+    base = _sweep(None, None, 0.5, 0.2)  # the policy the retraining starts from fails to stand at 0 kg
+    result = payload_result(OmegaConf.create(PC), runs, ["pea", "baseline"], [0, 1], 1.0, reference={"base": base})
+    ref = result["reference"]["base"]
+    assert ref["capacity_kg"] is None and ref["per_command"]["turn_0.5"]["capacity_kg"] == 0.5
+    assert ref["pea_minus_reference_kg"]["per_seed"] == [1.0, 0.5]  # its failure at 0 kg counted as 0 kg
+    assert set(result["variants"]) == {"pea", "baseline"}  # a reference is no variant: no paired statistics
+    assert any(line.startswith("[payload] reference base: capacity fails at 0 kg") for line in summary_lines(result))
+    assert "reference" not in _result()

@@ -219,7 +219,41 @@ def test_the_sections_show_the_task_and_falls_only_figures_and_pea_against_each_
     assert ("| 0 | baseline_levels | gain 40.0 %, ratio [1.1, 1.7] | 0.3 | [0.2, 0.4] | [1.25, 1.5] | 1 |"
             in text)
     assert "Headline comparison (the figures above) against baseline_levels: selection episodes." in text
-    assert "1 policy sweeps reached their maximum at a command above the top" in text
+    assert "in 1 policy sweeps the command that ends the maximum (the first failing one) lies above the top" in text
     assert "| pea | 1 | 0.5 | 2 | 2 | 1 | 2.5 |" in text  # capacity, falls only, per command and its falls only
     assert "| overall | baseline | +0.50 kg [0.25, 0.75], ratio [1.5, 2.5] | 0.3 | [0.2, 0.4] | [1.25, 1.5] | 0.875 |" \
         in text
+
+
+def test_the_unretrained_policy_shows_as_a_reference_row_and_the_budget_curves_get_their_section(tmp_path):
+    import json
+
+    run = tmp_path / "run"
+    (run / "eval").mkdir(parents=True)
+    summary = {"mean": 1.0, "ci95": 0.5, "seeds": 2}
+    (run / "eval" / "payload.json").write_text(json.dumps({
+        "protocol": {"commands": ["stand"], "required": ["stand"], "max_fall_rate": 0.05, "num_envs": 20},
+        "design_mass": 3.0,
+        "variants": {"pea": {"capacity_kg": summary, "per_command": {"stand": {"capacity_kg": summary}}}},
+        "reference": {"base": {"capacity_kg": None, "capacity_falls_only_kg": 0.5,
+                               "per_command": {"stand": {"capacity_kg": 0.25, "capacity_falls_only_kg": 0.5}}}}}))
+    (run / "eval" / "velocity.json").write_text(json.dumps({
+        "table": [{"added_mass": 0.0, "pea": {"max_velocity_mean": 1.0, "ci95": 0.1, "seeds": 2},
+                   "reference": {"base": {"max_velocity": 0.6, "max_velocity_falls_only": 0.8,
+                                          "pea_minus_reference": {"mean": 0.4, "ci95": 0.1, "seeds": 2}}}}],
+        "protocol": {"v_max": 0.4}, "paper": {"baseline_m_s": 2.5, "pea_m_s": 3.5, "gain_percent": 40.0}}))
+    text = _render(run)
+    assert "| base (reference) | – | – | 1 | 0.5 | 0.25 | 0.5 |" in text  # fails at 0 kg overall: no capacity
+    assert "| 0 | base | 0.6 | 0.8 | 0.4 | 0.1 |" in text
+    assert "Not run yet: budget curves (`make budget`)" in text
+    boot = {"mean_difference": 0.5, "difference_ci95": [0.25, 0.75]}
+    row = {"iterations": 51, "pea": {"mean": 1.5}, "baseline": {"mean": 1.0},
+           "versus": {"baseline": {"bootstrap_ci95": boot, "probability_of_improvement": 0.75}}}
+    (run / "eval" / "budget.json").write_text(json.dumps({
+        "every": 50, "seeds": [0, 1], "variants": ["pea", "baseline"],
+        "robots_per_cell": {"payload": 20, "velocity": 20}, "metrics": {"capacity_kg": {"unit": "kg", "rows": [row]}},
+        "statements": ["capacity_kg: PEA minus baseline ... the gap held"]}))
+    text = _render(run)
+    assert "| capacity_kg | 51 | 1.5 | 1 | baseline | 0.5 | [0.25, 0.75] | 0.75 |" in text
+    assert "Every 50th checkpoint and the last of each retraining run, 2 seeds per variant (pea, baseline)" in text
+    assert "the gap held" in text

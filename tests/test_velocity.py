@@ -262,3 +262,18 @@ def test_the_sweep_is_kept_beside_the_policy_and_reused(tmp_path, monkeypatch):
     assert velocity.velocity_sweep(tmp_path, vc) == {"n": 1}
     assert velocity.velocity_sweep(tmp_path, vc) == {"n": 1}
     assert calls == [tmp_path / "model_3.pt"] and (tmp_path / "velocity_sweep.json").is_file()
+
+
+def test_the_unretrained_policy_is_a_reference_entry_at_each_mass_with_pea_s_seeds_against_it():
+    base = {"masses": {"0.0": {"max_velocity": 0.6, "max_velocity_command": 0.6, "censored_by_v_max": False,
+                               "censored_by_curriculum": True, "max_velocity_falls_only": 0.8}}}
+    (row,) = velocity_table(_runs_three(), ["pea", "baseline"], [0, 1], [0.0], reference={"base": base})
+    ref = row["reference"]["base"]
+    assert ref["max_velocity"] == 0.6 and ref["censored_by_curriculum"] is True
+    assert ref["pea_minus_reference"]["mean"] == pytest.approx(0.45)  # PEA's seeds 1.2 and 0.9 against 0.6
+    (plain,) = velocity_table(_runs_three(), ["pea", "baseline"], [0, 1], [0.0])
+    assert "reference" not in plain
+    # a mass the reference was not swept at has no entry
+    (heavy,) = velocity_table({k: {"masses": {"3.0": v["masses"]["0.0"]}} for k, v in _runs_three().items()},
+                              ["pea", "baseline"], [0, 1], [3.0], reference={"base": base})
+    assert heavy["reference"] == {}

@@ -38,7 +38,7 @@ from legged_design.analysis.stats import (
 )
 from legged_design.analysis.sweep_cache import cached_sweep
 from legged_design.analysis.task import last_passing, task_cell, task_passes, task_value, why_fails
-from legged_design.analysis.variants import headline_record, no_spring_present, variant_color
+from legged_design.analysis.variants import PEA, headline_record, no_spring_present, variant_color
 from legged_design.config.commands import EVAL_COMMANDS
 from legged_design.config.evaluation import StatsConfig
 from legged_design.errors import ConfigError
@@ -209,13 +209,30 @@ def pea_against_baseline(variants: dict[str, Any], commands: Sequence[str], base
     return out
 
 
+def reference_capacity(sweep: dict[str, Any], pea_capacities: Sequence[float | None]) -> dict[str, Any]:
+    """A reference policy's row (one sweep of :func:`policy_payload`, e.g. the unretrained policy the retraining
+    starts from): its capacities by the task and by falls alone, per command, and PEA's seeds against it
+    (``pea_minus_reference_kg``: each PEA seed's capacity minus the reference's, a failure at 0 kg counted as 0
+    kg)."""
+    ref = sweep["capacity_kg"]
+    diffs = [(0.0 if p is None else p) - (0.0 if ref is None else ref) for p in pea_capacities]
+    return {"capacity_kg": ref, "capacity_falls_only_kg": sweep.get("capacity_falls_only_kg"),
+            "per_command": {c: {"capacity_kg": v["capacity_kg"],
+                                "capacity_falls_only_kg": v.get("capacity_falls_only_kg")}
+                            for c, v in sweep["commands"].items()},
+            "pea_minus_reference_kg": seed_summary(diffs) if diffs else None,
+            "checkpoint": sweep.get("checkpoint")}
+
+
 def payload_result(pc: Any, runs: dict[str, dict[str, Any]], variants: Sequence[str], seeds: Sequence[int],
-                   design_mass: float, headline: dict[str, Any] | None = None, stats: Any = None) -> dict[str, Any]:
+                   design_mass: float, headline: dict[str, Any] | None = None, stats: Any = None,
+                   reference: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
     """What ``eval/payload.json`` holds (less the figure): protocol, design mass, per-variant capacities over
     ``seeds`` (runs named ``<variant>_s<seed>``), per-policy sweeps, PEA against each no-spring variant present
     (``versus``) and against the headline one (``headline``, of
     :func:`~legged_design.analysis.selection.headline_no_spring`; None: the default choice) in the result's own
-    keys, named in ``headline_baseline``."""
+    keys, named in ``headline_baseline``. ``reference``: sweeps of reference policies by name (e.g. ``base``, the
+    unretrained policy), each a row of :func:`reference_capacity` in ``reference``."""
     from omegaconf import OmegaConf
 
     commands = list(pc.commands)
@@ -223,6 +240,9 @@ def payload_result(pc: Any, runs: dict[str, dict[str, Any]], variants: Sequence[
     protocol = OmegaConf.to_container(pc, resolve=True) if OmegaConf.is_config(pc) else dict(pc)
     result: dict[str, Any] = {"protocol": protocol, "design_mass": float(design_mass), "variants": per_variant,
                               "runs": runs}
+    if reference:
+        pea = per_variant[PEA]["capacity_kg"]["per_seed"] if PEA in per_variant else []
+        result["reference"] = {name: reference_capacity(sweep, pea) for name, sweep in reference.items()}
     record = headline_record(variants, headline)
     if record is not None:
         versus = {b: pea_against_baseline(per_variant, commands, b, stats) for b in no_spring_present(variants)}
@@ -255,7 +275,18 @@ def summary_lines(result: dict[str, Any]) -> list[str]:
                      f"{d['pairs']} seeds, behind in {d['losses']}")
     for other, c in result.get("versus", {}).items():
         lines.append(f"[payload] PEA against {other}: " + statistics_text(c, "kg", other))
+    for name, r in result.get("reference", {}).items():
+        line = (f"[payload] reference {name}: capacity {_kg(r['capacity_kg'])} "
+                f"(falls only {_kg(r['capacity_falls_only_kg'])})")
+        if r["pea_minus_reference_kg"]:
+            d = r["pea_minus_reference_kg"]
+            line += f"; PEA minus it {d['mean']:+.2f} ± {d['ci95']:.2f} kg over {d['seeds']} seeds"
+        lines.append(line)
     return lines
+
+
+def _kg(value: float | None) -> str:
+    return "fails at 0 kg" if value is None else f"{value:.2f} kg"
 
 
 def plot_payload(runs: dict[str, dict[str, Any]], commands: Sequence[str], max_fall: float, path: Path) -> Path:

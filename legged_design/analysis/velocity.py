@@ -217,14 +217,29 @@ def gain_percent(pea: float, baseline: float) -> float:
     return 100.0 * (pea - baseline) / baseline if baseline and np.isfinite(baseline) and baseline > 0 else float("nan")
 
 
+def reference_velocity(at: dict[str, Any], pea: Sequence[float] | None) -> dict[str, Any]:
+    """A reference policy's entry at one mass (its curve's :func:`max_velocity` figures, e.g. the unretrained
+    policy the retraining starts from) and PEA's seeds against it (``pea_minus_reference``: each PEA seed's
+    maximum minus the reference's, mean ± Student-t 95 % CI)."""
+    out = {k: at.get(k) for k in ("max_velocity", "max_velocity_command", "max_velocity_falls_only",
+                                  "censored_by_v_max", "censored_by_curriculum")}
+    if pea:
+        mean, ci, n = mean_ci95(np.array([p - at["max_velocity"] for p in pea]))
+        out["pea_minus_reference"] = {"mean": mean, "ci95": ci, "seeds": n}
+    return out
+
+
 def velocity_table(runs: dict[str, dict[str, Any]], variants: Sequence[str], seeds: Sequence[int],
-                   masses: Sequence[float], headline: str | None = None, stats: Any = None) -> list[dict[str, Any]]:
+                   masses: Sequence[float], headline: str | None = None, stats: Any = None,
+                   reference: dict[str, dict[str, Any]] | None = None) -> list[dict[str, Any]]:
     """One row per mass: per variant the maximum velocity's mean ± 95 % CI over ``seeds`` (runs named
     ``<variant>_s<seed>``, results of :func:`velocity_sweep`), the falls-only maximum's (``falls_only``) where
     every run has it, with the motor envelope off where every run has that sweep, and PEA against each no-spring
     variant present (``versus``: :func:`pea_against_baseline`); the comparison with the headline one
     (:func:`~legged_design.analysis.variants.headline_variant` of ``headline``) is also in the row's own keys,
-    named in ``headline_baseline``. ``stats``: the bootstrap's settings (:class:`StatsConfig`)."""
+    named in ``headline_baseline``. ``stats``: the bootstrap's settings (:class:`StatsConfig`). ``reference``:
+    sweeps of reference policies by name (e.g. ``base``), each a :func:`reference_velocity` in the row's
+    ``reference``."""
     stats = StatsConfig() if stats is None else stats
     head = headline_variant(variants, headline)
     table = []
@@ -262,6 +277,10 @@ def velocity_table(runs: dict[str, dict[str, Any]], variants: Sequence[str], see
             row.update(versus[head])
             row["headline_baseline"] = head
             row["versus"] = versus
+        if reference:
+            pea_values = row[PEA]["per_seed"] if PEA in row else None
+            row["reference"] = {name: reference_velocity(sweep["masses"][key], pea_values)
+                                for name, sweep in reference.items() if key in sweep["masses"]}
         table.append(row)
     return table
 
@@ -282,18 +301,23 @@ def pea_against_baseline(pea: Sequence[float], baseline: Sequence[float], pea_me
 
 
 def velocity_result(vc: Any, runs: dict[str, dict[str, Any]], variants: Sequence[str], seeds: Sequence[int],
-                    headline: dict[str, Any] | None = None, stats: Any = None) -> dict[str, Any]:
+                    headline: dict[str, Any] | None = None, stats: Any = None,
+                    reference: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
     """What ``eval/velocity.json`` holds (less the figure): protocol, table, per-policy sweeps, curriculum maxima,
     the headline no-spring variant and how it was chosen (``headline``, of
     :func:`~legged_design.analysis.selection.headline_no_spring`; None: the default choice) and the paper's
-    numbers."""
-    table = velocity_table(runs, variants, seeds, list(vc.masses), headline["variant"] if headline else None, stats)
+    numbers; ``reference``: sweeps of reference policies by name (:func:`velocity_table`), kept under
+    ``reference_runs``."""
+    table = velocity_table(runs, variants, seeds, list(vc.masses), headline["variant"] if headline else None, stats,
+                           reference)
     curriculum = {k: v.get("curriculum_max_lin_vel_x") for k, v in runs.items()}
     result = {"protocol": {k: vc[k] for k in vc}, "table": table, "runs": runs,
               "curriculum_max_lin_vel_x": curriculum, "paper": PAPER}
     record = headline_record(variants, headline)
     if record is not None:
         result["headline_baseline"] = record
+    if reference:
+        result["reference_runs"] = reference
     return result
 
 
@@ -326,6 +350,12 @@ def summary_lines(result: dict[str, Any], variants: Sequence[str]) -> list[str]:
                              f"{o['max_velocity_mean']:.3f} ± {o['ci95']:.3f} m/s")
         for other, c in row.get("versus", {}).items():
             lines.append(f"[velocity] {mass}, PEA against {other}: " + statistics_text(c, "m/s", other))
+        for name, r in row.get("reference", {}).items():
+            line = f"[velocity] {mass}, reference {name}: {r['max_velocity']:.3f} m/s"
+            if "pea_minus_reference" in r:
+                d = r["pea_minus_reference"]
+                line += f"; PEA minus it {d['mean']:+.3f} ± {d['ci95']:.3f} m/s over {d['seeds']} seeds"
+            lines.append(line)
     return lines
 
 

@@ -201,6 +201,14 @@ def max_velocity(ctx: SectionContext) -> None:
         doc.table(["mass [kg]", *[f"{v}: task [m/s]" for v in variants], *[f"{v}: falls only [m/s]" for v in variants]],
                   [[r["added_mass"], *[r[v]["max_velocity_mean"] for v in variants],
                     *[r[v].get("falls_only", {}).get("max_velocity_mean") for v in variants]] for r in vel["table"]])
+    references = [[r["added_mass"], name, e["max_velocity"], e.get("max_velocity_falls_only"),
+                   e.get("pea_minus_reference", {}).get("mean"), e.get("pea_minus_reference", {}).get("ci95")]
+                  for r in vel["table"] for name, e in r.get("reference", {}).items()]
+    if references:
+        doc.p("Reference: the unretrained policy the retraining starts from, swept with the same protocol (one "
+              "policy), and PEA's seeds against it:")
+        doc.table(["mass [kg]", "reference", "task [m/s]", "falls only [m/s]", "PEA − it [m/s]", "± 95 %"],
+                  references)
     versus = [_versus_row(r["added_mass"], other, c, f"gain {_percent(c['gain_percent'])}, ratio "
                           f"{_interval(c['log_ratio_paired']['ratio_ci95']) or '–'}")
               for r in vel["table"] for other, c in r.get("versus", {}).items()]
@@ -234,8 +242,15 @@ def payload_capacity(ctx: SectionContext) -> None:
         rows.append([variant, v["capacity_kg"]["mean"], v["capacity_kg"]["ci95"], v["capacity_kg"]["seeds"],
                      falls.get("mean")] + [v["per_command"][c]["capacity_kg"]["mean"] for c in commands]
                     + [v["per_command"][c].get("capacity_falls_only_kg", {}).get("mean") for c in commands])
+    for name, r in payload.get("reference", {}).items():  # one policy each: no interval
+        rows.append([f"{name} (reference)", r["capacity_kg"], None, 1, r["capacity_falls_only_kg"]]
+                    + [r["per_command"][c]["capacity_kg"] for c in commands]
+                    + [r["per_command"][c]["capacity_falls_only_kg"] for c in commands])
     doc.table(["variant", "capacity [kg]", "± 95 %", "seeds", "falls only [kg]", *[f"{c} [kg]" for c in commands],
                *[f"{c}, falls only [kg]" for c in commands]], rows)
+    if payload.get("reference"):
+        doc.p("Reference rows: the unretrained policy the retraining starts from (train/, its selected checkpoint), "
+              "swept with the same protocol; one policy, so no interval.")
     proto = payload["protocol"]
     doc.p(f"Capacity: the largest added mass up to which every lighter mass passes each of "
           f"{', '.join(proto['required'])} by the task definition (at most {100 * proto['max_fall_rate']:g} % of "
