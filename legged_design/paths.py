@@ -9,21 +9,30 @@
       rollouts/policy_mass_<m>/        the policy fine-tuned at one added mass (when the roll-outs fine-tune)
       design/mass_<m>[_seed<s>][_closed_loop]/   one BO run: history.jsonl, theta.json, cost maps
       design/table1.{csv,md}           the Table I equivalent
-      retrain/<variant>_s<seed>/       retraining runs (pea, baseline, baseline_levels), each laid out like train/
-      eval/                            velocity.json, cot.json, closed_loop.json and their figures
+      retrain/<variant>_s<seed>/       retraining runs (pea, baseline, baseline_levels), each laid out like train/,
+                                       with provenance.json (commit, configuration) and the sweeps kept beside it
+      eval/                            velocity.json, cot.json, closed_loop.json and their figures; run_set.json
+      by_design_mass/mass_<m>/eval/    a run set's results at one design mass, when the set spans several
       report/                          index.html, report.md, figures
 
-Masses appear in names as ``3`` for 3.0 kg and ``1.5`` for 1.5 kg (:func:`mass_tag`).
+Masses appear in names as ``3`` for 3.0 kg and ``1.5`` for 1.5 kg (:func:`mass_tag`). A run set (``run_set.dirs``)
+is several such directories, one per job of a sweep, whose retraining runs the evaluation stages gather
+(:func:`expand_run_dirs`, :mod:`legged_design.analysis.run_set`) into the directory of the composing
+configuration.
 """
 
 from __future__ import annotations
 
+import glob
 import math
+import os
+import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from legged_design.errors import InputError
+from legged_design.errors import ConfigError, InputError
 
 
 class RunPathError(InputError, ValueError):
@@ -133,6 +142,17 @@ class RunPaths:
         ``baseline``, ``baseline_levels``) x ``retrain.seeds``, the runs the evaluation stages compare."""
         return [(f"{v}_s{int(s)}", self.retrain(v, int(s))) for v in retrain_cfg.variants for s in retrain_cfg.seeds]
 
+    def retrain_dirs(self) -> list[tuple[str, int, Path]]:
+        """``(variant, seed, directory)`` of every directory under ``retrain/`` named like a retraining run
+        (``<variant>_s<seed>``, :func:`parse_retrain_name`), finished or not, in name order."""
+        found = []
+        base = self.root / "retrain"
+        for d in sorted(base.iterdir()) if base.is_dir() else []:
+            parsed = parse_retrain_name(d.name)
+            if parsed is not None and d.is_dir():
+                found.append((*parsed, d))
+        return found
+
     # -------------------------------------------------------------------------------------------- co-design
     @property
     def codesign_loop(self) -> Path:
@@ -147,6 +167,61 @@ class RunPaths:
     @property
     def report(self) -> Path:
         return self.root / "report"
+
+    # -------------------------------------------------------------------------------------------- run sets
+    @property
+    def run_set_index(self) -> Path:
+        """``eval/run_set.json``: the members of the run set last gathered here, by design mass, with provenance."""
+        return self.eval / "run_set.json"
+
+    def design_mass_group(self, mass: float) -> RunPaths:
+        """``by_design_mass/mass_<m>/``: where a run set spanning several design masses writes the results at one
+        of them, laid out like a run directory (its ``eval/``)."""
+        return RunPaths(self.root / "by_design_mass" / mass_tag(mass))
+
+
+#: The provenance record of a retraining run, in its directory (:mod:`legged_design.analysis.run_set`).
+PROVENANCE_FILE = "provenance.json"
+
+_RETRAIN_NAME = re.compile(r"^(?P<variant>[A-Za-z0-9_]+?)_s(?P<seed>\d+)$")
+
+
+def parse_retrain_name(name: str) -> tuple[str, int] | None:
+    """``pea_s2`` -> ``("pea", 2)``, ``baseline_levels_s0`` -> ``("baseline_levels", 0)``; None for a name that is
+    not ``<variant>_s<seed>``."""
+    match = _RETRAIN_NAME.match(name)
+    return None if match is None else (match["variant"], int(match["seed"]))
+
+
+def _is_pattern(entry: str) -> bool:
+    return any(c in entry for c in "*?[")
+
+
+def expand_run_dirs(entries: Sequence[str]) -> list[Path]:
+    """The run directories of ``run_set.dirs``: a plain entry is one directory (it must exist); a glob pattern
+    (``*``, ``?``, ``[...]``; ``**`` spans levels) gives the directories it matches that hold a ``retrain/``
+    folder, in sorted order. Duplicates are dropped, the first kept. A plain entry that is not a directory, or a
+    pattern that matches no run directory, raises :class:`~legged_design.errors.ConfigError` naming it."""
+    out: list[Path] = []
+    seen: set[Path] = set()
+    for entry in entries:
+        expanded = os.path.expanduser(entry)
+        if _is_pattern(expanded):
+            found = [Path(m) for m in sorted(glob.glob(expanded, recursive=True))
+                     if (Path(m) / "retrain").is_dir()]
+            if not found:
+                raise ConfigError(f"run_set.dirs pattern {entry!r} matches no run directory (a directory holding "
+                                  "retrain/); check the pattern, or run the sweep first")
+        else:
+            if not Path(expanded).is_dir():
+                raise ConfigError(f"run_set.dirs entry {entry!r} is not a directory; give an existing run directory")
+            found = [Path(expanded)]
+        for d in found:
+            key = d.resolve()
+            if key not in seen:
+                seen.add(key)
+                out.append(d)
+    return out
 
 
 def retrain_theta_file(cfg: Any) -> Path:

@@ -124,6 +124,12 @@ def test_payload_capacities_lie_on_the_mass_grid_and_a_rerun_reuses_each_sweep(t
     saved = json.loads((root / "eval" / "payload.json").read_text())
     assert saved["design_mass"] == DESIGN_MASS
     assert set(saved["runs"]) == RUNS and set(saved["variants"]) == {"pea", "baseline"}
+    # the policy both variants fine-tuned from, swept with the same protocol as a reference row
+    from legged_design.rl import resolve_checkpoint
+
+    base = saved["reference"]["base"]
+    assert Path(base["checkpoint"]).resolve() == resolve_checkpoint("", root / "train", "train").resolve()
+    assert base["capacity_kg"] in (None, *grid) and len(base["pea_minus_reference_kg"]["per_seed"]) == 1
     for variant, v in saved["variants"].items():
         run = saved["runs"][f"{variant}_s0"]
         assert v["capacity_kg"]["per_seed"] == [run["capacity_kg"]]  # one entry per configured seed
@@ -149,10 +155,10 @@ def test_payload_capacities_lie_on_the_mass_grid_and_a_rerun_reuses_each_sweep(t
             assert all(run["capacity_kg"] <= c for c in required)
     assert (root / "eval" / "payload.png").stat().st_size > 1000
 
-    # a second call reuses both policies' sweeps (same checkpoint, same protocol)
+    # a second call reuses both policies' sweeps and the reference's (same checkpoint, same protocol)
     cache = root / "retrain" / "pea_s0" / "payload_sweep.json"
     stamp = cache.stat().st_mtime_ns
-    again = _rerun_reuses(capsys, lambda: evaluate_payload(cfg), cache, len(RUNS))
+    again = _rerun_reuses(capsys, lambda: evaluate_payload(cfg), cache, len(RUNS) + 1)
     assert again["runs"] == result["runs"]
 
     # a fall bound every pair meets (1.0) on a grid up to +3 kg, where a policy without a spring falls (the robot

@@ -46,6 +46,7 @@ from legged_design.config.evaluation import (
     TaskConfig,
     VelocityConfig,
 )
+from legged_design.config.run_set import RunSetConfig, check_run_set
 from legged_design.config.train import (
     AlgorithmConfig,
     ModelConfig,
@@ -90,6 +91,8 @@ class Config:
     name: str = "default"
     """Run name: every stage reads and writes ``runs/<name>/``."""
     run_dir: str = "runs/${name}"
+    run_set: RunSetConfig = field(default_factory=RunSetConfig)
+    """The run directories the evaluation and report stages gather (default: ``run_dir`` alone)."""
     seed: int = integer(0, lo=0)
     robot: RobotConfig = field(default_factory=RobotConfig)
     sim: SimConfig = field(default_factory=SimConfig)
@@ -129,9 +132,12 @@ def evaluation_protocol(cfg: Any, section: str) -> Any:
 def check_config(cfg: Any) -> None:
     """Every check of a composed configuration, before any stage reads an input: no key the schema does not
     define (:func:`check_known_keys`), every value within its declared range and every relation between values
-    (:func:`~legged_design.config.checks.check_values`). Raises :class:`~legged_design.errors.ConfigError`."""
+    (:func:`~legged_design.config.checks.check_values`), and the run set's directories and globs
+    (:func:`~legged_design.config.run_set.check_run_set`). Raises :class:`~legged_design.errors.ConfigError`."""
     check_known_keys(cfg)
     check_values(cfg, Config)
+    if "run_set" in cfg:
+        check_run_set(cfg)  # the run directories of a run set exist, each glob matches one
 
 
 def check_known_keys(cfg: Any, schema: type = Config) -> None:

@@ -1,11 +1,13 @@
 """Stage ``cot``: cost of transport over forward velocities and added masses, PEA against each no-spring variant.
 
 The metrics, the per-policy sweep, the aggregation over seeds (:func:`~legged_design.analysis.cot.seed_cell`) and
-the turning points are in :mod:`legged_design.analysis.cot`; this stage sweeps every run of ``retrain.variants`` ×
-``retrain.seeds`` with ``cot`` (each sweep kept beside its policy in ``cot_sweep.json``, so a rerun with more
-seeds sweeps only the new ones) and writes ``<run_dir>/eval/cot.json`` and ``cot.png`` (Fig. 7–8 style). The
-headline no-spring variant is the one chosen on the retraining runs' selection episodes
-(:func:`legged_design.stages.common.headline_of`).
+the turning points are in :mod:`legged_design.analysis.cot`; this stage sweeps every run of the run set
+(:mod:`legged_design.analysis.run_set`: by default ``retrain.variants`` × ``retrain.seeds`` of ``run_dir``; with
+``run_set.dirs``, every retraining run of those run directories, by design mass) with ``cot`` (each sweep kept
+beside its policy in ``cot_sweep.json``, so a rerun with more seeds sweeps only the new ones) and writes
+``<run_dir>/eval/cot.json`` and ``cot.png`` (Fig. 7–8 style; per design mass in ``by_design_mass/mass_<m>/eval/``
+when the set spans several). The headline no-spring variant is the one chosen on the retraining runs' selection
+episodes (:meth:`~legged_design.analysis.run_set.RunGroup.headline`).
 """
 
 from __future__ import annotations
@@ -15,25 +17,32 @@ from typing import Any
 from omegaconf import DictConfig
 
 from legged_design.analysis.cot import cot_result, cot_sweep, plot_cot, summary_lines
+from legged_design.analysis.run_set import gather_run_set
 from legged_design.config.schema import evaluation_protocol
-from legged_design.paths import RunPaths
-from legged_design.stages.common import headline_of, stage_main, write_json
+from legged_design.stages.common import stage_main, write_json
 
 
 def evaluate_cot(cfg: DictConfig) -> dict[str, Any]:
-    """Sweep every retrained policy, aggregate over seeds, write the JSON and the figure."""
-    paths = RunPaths.of(cfg)
-    cc = evaluation_protocol(cfg, "cot")
-    runs: dict[str, dict[str, Any]] = {}
-    for name, d in paths.retrain_runs(cfg.retrain):
-        print(f"[cot] {d}")
-        runs[name] = cot_sweep(d, cc, int(cfg.train.torch_threads))
-    result = cot_result(cc, runs, list(cfg.retrain.variants), headline_of(cfg))
-    result["figure"] = str(plot_cot(result["summary"], paths.eval / "cot.png", float(cc.max_fall_rate)))
-    write_json(paths.eval / "cot.json", result)
-    for line in summary_lines(result):
-        print(line)
-    return result
+    """Sweep every retrained policy of the run set, aggregate over seeds per design mass, write the JSON and the
+    figure; the result (``{"by_design_mass": ...}`` for a set of several design masses)."""
+    run_set = gather_run_set(cfg)
+    results = {}
+    for group in run_set.groups:
+        cc = evaluation_protocol(group.config(cfg), "cot")  # at the group's design mass
+        runs: dict[str, dict[str, Any]] = {}
+        for name, d in group.runs.items():
+            print(f"[cot] {d}")
+            runs[name] = cot_sweep(d, cc, int(cfg.train.torch_threads))
+        result = cot_result(cc, runs, list(group.variants), group.headline())
+        result["run_set"] = run_set.record(group)
+        out = run_set.eval_dir(group)
+        result["figure"] = str(plot_cot(result["summary"], out / "cot.png", float(cc.max_fall_rate)))
+        write_json(out / "cot.json", result)
+        for line in summary_lines(result):
+            print(line if len(run_set.groups) == 1 else f"{line} [design mass {group.design_mass:g} kg]")
+        results[group.design_mass] = result
+    run_set.write_index()
+    return run_set.result(results)
 
 
 @stage_main

@@ -1,10 +1,14 @@
 """Stage ``payload``: payload capacity of every retrained policy, PEA against each no-spring variant.
 
 The capacity definition, the per-policy sweep and the summary over seeds are in
-:mod:`legged_design.analysis.payload`; this stage sweeps every run of ``retrain.variants`` × ``retrain.seeds``
-with ``payload`` (each sweep kept beside its policy) and writes ``<run_dir>/eval/payload.json`` and
-``payload.png``. The headline no-spring variant is the one chosen on the retraining runs' selection episodes
-(:func:`legged_design.stages.common.headline_of`).
+:mod:`legged_design.analysis.payload`; this stage sweeps every run of the run set
+(:mod:`legged_design.analysis.run_set`: by default ``retrain.variants`` × ``retrain.seeds`` of ``run_dir``; with
+``run_set.dirs``, every retraining run of those run directories, by design mass) with ``payload`` (each sweep kept
+beside its policy) and writes ``<run_dir>/eval/payload.json`` and ``payload.png`` (per design mass in
+``by_design_mass/mass_<m>/eval/`` when the set spans several). The headline no-spring variant is the one chosen
+on the retraining runs' selection episodes (:meth:`~legged_design.analysis.run_set.RunGroup.headline`). The
+policy the retraining fine-tuned from, when every run shares one, is swept too as the ``base`` reference row
+(:meth:`~legged_design.analysis.run_set.RunGroup.base_policy_dir`).
 """
 
 from __future__ import annotations
@@ -19,26 +23,35 @@ from legged_design.analysis.payload import (
     policy_payload,
     summary_lines,
 )
+from legged_design.analysis.run_set import gather_run_set
 from legged_design.config.schema import evaluation_protocol
-from legged_design.paths import RunPaths
-from legged_design.stages.common import headline_of, stage_main, write_json
+from legged_design.stages.common import stage_main, write_json
 
 
 def evaluate_payload(cfg: DictConfig) -> dict[str, Any]:
-    """Sweep every retrained policy, summarise over seeds, write the JSON and the figure."""
-    paths = RunPaths.of(cfg)
-    pc = evaluation_protocol(cfg, "payload")
-    runs: dict[str, dict[str, Any]] = {}
-    for name, d in paths.retrain_runs(cfg.retrain):
-        print(f"[payload] {d}")
-        runs[name] = policy_payload(d, pc, int(cfg.train.torch_threads))
-    result = payload_result(pc, runs, list(cfg.retrain.variants), list(cfg.retrain.seeds),
-                            float(cfg.retrain.design_mass), headline_of(cfg), cfg.stats)
-    result["figure"] = str(plot_payload(runs, list(pc.commands), float(pc.max_fall_rate), paths.eval / "payload.png"))
-    write_json(paths.eval / "payload.json", result)
-    for line in summary_lines(result):
-        print(line)
-    return result
+    """Sweep every retrained policy of the run set, summarise over seeds per design mass, write the JSON and the
+    figure; the result (``{"by_design_mass": ...}`` for a set of several design masses)."""
+    run_set = gather_run_set(cfg)
+    results = {}
+    for group in run_set.groups:
+        pc = evaluation_protocol(group.config(cfg), "payload")  # at the group's design mass
+        runs: dict[str, dict[str, Any]] = {}
+        for name, d in group.runs.items():
+            print(f"[payload] {d}")
+            runs[name] = policy_payload(d, pc, int(cfg.train.torch_threads))
+        base = group.base_policy_dir()  # the unretrained policy, the reference row
+        reference = {"base": policy_payload(base, pc, int(cfg.train.torch_threads))} if base else None
+        result = payload_result(pc, runs, list(group.variants), list(group.seeds), group.design_mass,
+                                group.headline(), cfg.stats, reference)
+        result["run_set"] = run_set.record(group)
+        out = run_set.eval_dir(group)
+        result["figure"] = str(plot_payload(runs, list(pc.commands), float(pc.max_fall_rate), out / "payload.png"))
+        write_json(out / "payload.json", result)
+        for line in summary_lines(result):
+            print(line if len(run_set.groups) == 1 else f"{line} [design mass {group.design_mass:g} kg]")
+        results[group.design_mass] = result
+    run_set.write_index()
+    return run_set.result(results)
 
 
 @stage_main

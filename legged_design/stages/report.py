@@ -2,7 +2,9 @@
 
 Assembles what the other stages wrote: one section per result file (training, checkpoint selection, walking
 evaluation, roll-outs, Table I and cost maps, the optimiser comparison, maximum velocity, payload, statics, COT,
-the closed-loop check, the co-design comparison), with the paper's numbers beside ours. The sections live in
+the closed-loop check, the co-design comparison), with the paper's numbers beside ours, and the run set the
+evaluation stages gathered (its members and their provenance; with several design masses, the evaluation sections
+once per mass: :mod:`legged_design.analysis.report.run_set`). The sections live in
 :mod:`legged_design.analysis.report.sections` (a new one registers itself with
 :func:`~legged_design.analysis.report.report_section`); missing parts are listed as not run. Figures are copied
 into ``report/figures/`` so that the directory is self-contained.
@@ -14,7 +16,8 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from legged_design.analysis.report import ReportDoc, render_sections
+from legged_design.analysis.report import ReportDoc, render_report
+from legged_design.analysis.report.run_set import run_set_note
 from legged_design.paths import RunPaths
 from legged_design.stages.common import stage_main
 
@@ -23,13 +26,16 @@ def build_report(cfg: DictConfig) -> Path:
     """Render every registered section of the run of ``cfg`` and write ``index.html`` and ``report.md``."""
     paths = RunPaths.of(cfg)
     paths.root.mkdir(parents=True, exist_ok=True)
+    note = run_set_note(paths, cfg.run_set.dirs)
+    if note:
+        print(note)
     out = paths.report
     doc = ReportDoc(paths.root, out)
     doc.h(1, f"legged_design run '{cfg.name}'")
     doc.p(f"Preset {cfg.preset}; control type {cfg.control.type}; {cfg.env.num_envs} environments; "
           f"{cfg.train.max_iterations} training iterations; "
           f"policy at {1 / (cfg.env.sim_dt * cfg.env.decimation):.0f} Hz.")
-    render_sections(doc, paths)
+    render_report(doc, paths)
     (out / "index.html").write_text(doc.page(f"legged_design {cfg.name}"))
     (out / "report.md").write_text(doc.markdown())
     print(f"[report] {out / 'index.html'}")

@@ -13,7 +13,9 @@ For each seed of ``retrain.seeds`` and each variant of ``retrain.variants``
 All use the same seeds and budget, added base mass randomised up to ``retrain.design_mass`` or the trained range's
 top, whichever is heavier (with its curriculum; per-robot levels start spread over the whole range when fine-tuning),
 and the command curriculum pushing the forward range up to ``retrain.max_lin_vel_x``. Runs go to
-``<run_dir>/retrain/<variant>_s<seed>/`` (each resumable like ``train``).
+``<run_dir>/retrain/<variant>_s<seed>/`` (each resumable like ``train``), each with its ``provenance.json``
+(:func:`legged_design.analysis.run_set.record_provenance`: commit, configuration) for the evaluation stages'
+run sets.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from typing import Any
 
 from omegaconf import DictConfig
 
+from legged_design.analysis.run_set import record_provenance, source_state
 from legged_design.paths import RunPaths
 from legged_design.recipes import variant_config
 from legged_design.stages.common import stage_main
@@ -31,11 +34,13 @@ from legged_design.training import run_training
 def run_retraining(cfg: DictConfig) -> dict[str, Any]:
     """Every retraining run of ``retrain.seeds`` x ``retrain.variants``; their summaries by run name."""
     summaries = {}
+    source = source_state()  # the code this job started with
     for seed in cfg.retrain.seeds:
         for variant in cfg.retrain.variants:
             name = RunPaths.retrain_name(variant, int(seed))
             print(f"[retrain] {name}")
             summaries[name] = run_training(variant_config(cfg, variant, int(seed)), stage=name)
+            record_provenance(cfg, variant, int(seed), RunPaths.of(cfg).stage_dir(name), source)
     return summaries
 
 
