@@ -224,9 +224,18 @@ def expand_run_dirs(entries: Sequence[str]) -> list[Path]:
     return out
 
 
+def base_run_paths(cfg: Any) -> RunPaths:
+    """The run directory the retraining starts from: ``retrain.base_run`` when set, else ``run_dir``."""
+    base = str(cfg.retrain.base_run)
+    if base and not Path(base).is_dir():
+        raise RunPathError(f"retrain.base_run={base} is not a run directory; point it at a finished pipeline run "
+                           "(its train/ and design/), or leave it empty for this run's own")
+    return RunPaths(Path(base)) if base else RunPaths.of(cfg)
+
+
 def retrain_theta_file(cfg: Any) -> Path:
     """The design file that retraining and the closed-loop checks use: ``retrain.theta_file`` when set, else the
-    replay design at ``retrain.design_mass``."""
+    replay design at ``retrain.design_mass`` of the run the retraining starts from (:func:`base_run_paths`)."""
     if cfg.retrain.theta_file:
         return Path(str(cfg.retrain.theta_file))
-    return RunPaths.of(cfg).theta(float(cfg.retrain.design_mass))
+    return base_run_paths(cfg).theta(float(cfg.retrain.design_mass))

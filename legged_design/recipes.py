@@ -29,7 +29,7 @@ from legged_design.config.train import VARIANTS
 from legged_design.control import spring_motor_law
 from legged_design.envs.springs import spring_from_theta_file
 from legged_design.errors import ConfigError
-from legged_design.paths import RunPaths, retrain_theta_file
+from legged_design.paths import base_run_paths, retrain_theta_file
 from legged_design.rl import CheckpointError, last_checkpoint, resolve_checkpoint
 from legged_design.robots.description import load_robot
 
@@ -86,7 +86,7 @@ def payload_recipe(c: DictConfig, cfg: DictConfig, fine_tune: bool, switch: str,
                 # a policy that already walks sorts its robots over the levels within an episode or two
                 dr.added_mass_init_max = top
         if fine_tune:
-            train_dir = RunPaths.of(cfg).train
+            train_dir = base_run_paths(cfg).train
             if last_checkpoint(train_dir) is None:
                 raise CheckpointError(f"{switch}=true needs a trained policy in {train_dir}; run make train "
                                       f"first, or set {switch}=false")

@@ -41,11 +41,11 @@ def test_launcher_sweep_runs_one_job_per_seed_in_its_own_run_directory(launcher,
 
 
 #: The GPU sweep of conf/hydra/launcher/slurm_gpu.yaml and the README: seeds x masses x variants of the retraining
-#: on the warp backend, one run directory per job, the design files of one finished pipeline run.
+#: on the warp backend, one run directory per job, the policy and design files of one finished pipeline run.
 GPU_SWEEP = [
     "preset=paper", "sim.backend=warp", "sim.device=cuda:0",
     "retrain.seeds=[0],[1],[2]", "retrain.design_mass=1,2,3", "retrain.variants=[pea],[baseline]",
-    "retrain.theta_file=runs/paper/design/${mass_tag:retrain.design_mass}/theta.json",
+    "retrain.base_run=runs/paper",
     "run_dir=runs/paper_sweep/${mass_tag:retrain.design_mass}_${retrain.variants.0}_s${retrain.seeds.0}",
 ]
 
@@ -65,10 +65,19 @@ def test_gpu_sweep_of_seeds_masses_and_variants_is_one_warp_job_per_run_director
     for job in jobs:
         assert job.sim.backend == "warp" and job.sim.device == "cuda:0" and job.preset == "paper"
         assert len(job.retrain.seeds) == 1 and len(job.retrain.variants) == 1
-        tag = f"mass_{int(job.retrain.design_mass)}"
-        assert job.retrain.theta_file == f"runs/paper/design/{tag}/theta.json"  # the stages' own names
+        assert job.retrain.base_run == "runs/paper" and not job.retrain.theta_file
         assert job.hydra.run.dir == job.run_dir
     launcher = jobs[0].hydra.launcher
     assert launcher.gpus_per_node == 1 and launcher.array_parallelism == 32  # inherits conf/hydra/launcher/slurm
     built = instantiate(launcher)
     assert type(built).__name__ == "SlurmLauncher"
+
+
+def test_each_gpu_sweep_job_reads_the_base_run_s_design_at_its_design_mass(tmp_path):
+    from legged_design.paths import retrain_theta_file
+
+    (tmp_path / "runs" / "paper").mkdir(parents=True)
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        job = compose("config", overrides=["preset=paper", f"retrain.base_run={tmp_path / 'runs' / 'paper'}",
+                                           "retrain.design_mass=2", "run_dir=runs/paper_sweep/mass_2_pea_s0"])
+    assert retrain_theta_file(job) == tmp_path / "runs" / "paper" / "design" / "mass_2" / "theta.json"

@@ -285,3 +285,20 @@ def test_closed_loop_bo_on_the_design_conditioned_policy_resumes_without_lost_or
     assert [json.loads(line)["index"] for line in resumed] == list(range(5))
     doc = json.loads(theta_file.read_text())
     assert doc["evaluations"] == 5 and doc["objective"]["policy_kind"] == "conditioned"
+
+
+def test_a_retraining_in_its_own_run_directory_starts_from_the_base_run_s_policy_and_design(make_cfg, tmp_path):
+    base = tmp_path / "pipeline"
+    (base / "train").mkdir(parents=True)
+    (base / "train" / "model_4.pt").write_bytes(b"w")
+    (base / "design" / "mass_1.5").mkdir(parents=True)
+    design = write_theta(base / "design" / "mass_1.5")
+    cfg = make_cfg(f"run_dir={tmp_path / 'long'}", f"retrain.base_run={base}", "retrain.design_mass=1.5",
+                   "retrain.fine_tune=true")
+    pea = variant_config(cfg, "pea", 0)
+    assert pea.control.spring.theta_file == str(design.resolve())
+    assert pea.train.init_checkpoint == str((base / "train" / "model_4.pt").resolve())
+    assert variant_config(cfg, "baseline", 0).train.init_checkpoint == pea.train.init_checkpoint
+    cfg.retrain.base_run = str(tmp_path / "missing")
+    with pytest.raises(ValueError, match=r"retrain.base_run=.*missing is not a run directory"):
+        variant_config(cfg, "pea", 0)

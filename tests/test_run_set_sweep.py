@@ -2,7 +2,7 @@
 
 The launcher is submitit's local executor, the code a SLURM cluster runs with its scheduler in place of local
 processes (``hydra/launcher=slurm_gpu`` differs in the executor alone): 2 seeds × 2 variants at the tiny size,
-one run directory per job, each fine-tuning the policy of one base run (linked into it as ``train/``, as the README
+one run directory per job, each fine-tuning the policy of one base run (``retrain.base_run``, as the README
 shows). The payload and velocity stages then gather the four job directories through a glob into one table each,
 and a member retrained with another configuration is refused in one line naming it.
 """
@@ -25,13 +25,6 @@ THETA = {"hip_roll": {"stiffness": 0.3, "rest_angle": 0.1}, "hip_pitch": {"stiff
          "knee": {"stiffness": 1.8, "rest_angle": -1.4}}
 
 
-def _job_dir(path: Path, base: Path) -> Path:
-    """A job's run directory, holding the base run's trained policy (``train/``) that the retraining starts from."""
-    path.mkdir(parents=True)
-    (path / "train").symlink_to(base / "train", target_is_directory=True)
-    return path
-
-
 def test_a_submitit_sweep_of_seeds_and_variants_is_gathered_into_one_table_per_evaluation(
         tmp_path, one_thread, monkeypatch, capsys):
     from legged_design.stages.payload import evaluate_payload
@@ -46,12 +39,10 @@ def test_a_submitit_sweep_of_seeds_and_variants_is_gathered_into_one_table_per_e
     theta.parent.mkdir(parents=True)
     theta.write_text(json.dumps(THETA))
     sweep = tmp_path / "sweep"
-    for job in JOBS:
-        _job_dir(sweep / job, base)
 
     proc = subprocess.run(
         [sys.executable, "-m", "legged_design.stages.retrain", "-m", "hydra/launcher=submitit_local",
-         "preset=tiny", *THREADS, f"retrain.theta_file={theta}", "retrain.seeds=[0],[1]",
+         "preset=tiny", *THREADS, f"retrain.base_run={base}", "retrain.seeds=[0],[1]",
          "retrain.variants=[pea],[baseline]", f"run_dir={sweep}/${{retrain.variants.0}}_s${{retrain.seeds.0}}",
          f"hydra.sweep.dir={tmp_path / 'multirun'}", "hydra.sweep.subdir=${hydra.job.num}"],
         cwd=ROOT, capture_output=True, text=True, check=False, timeout=600)
@@ -89,8 +80,8 @@ def test_a_submitit_sweep_of_seeds_and_variants_is_gathered_into_one_table_per_e
             assert (sweep / job / "retrain" / job / cache).is_file()
 
     # a member retrained with another configuration is refused, naming it and the key
-    odd = _job_dir(tmp_path / "odd", base)
-    run_retraining(compose_config([f"run_dir={odd}", *THREADS, f"retrain.theta_file={theta}", "retrain.seeds=[0]",
+    odd = tmp_path / "odd"
+    run_retraining(compose_config([f"run_dir={odd}", *THREADS, f"retrain.base_run={base}", "retrain.seeds=[0]",
                                    "retrain.variants=[baseline]", "retrain.max_lin_vel_x=3.0"]))
     line = stage_error_line(payload_main, monkeypatch, capsys, "preset=tiny", *THREADS,
                             f"run_dir={tmp_path / 'agg'}", f"run_set.dirs=[{sweep}/*,{odd}]")

@@ -135,6 +135,10 @@ class RetrainConfig:
     value, and the velocity, statics, payload and co-design stages judge the design there. The one key of it."""
     theta_file: str = ""
     """An explicit design file instead of ``design/<mass>/theta.json``."""
+    base_run: str = ""
+    """The run directory whose trained policy (``train/``) and designs (``design/``) the retraining starts from;
+    empty: this run's own. Lets a retraining with another budget, or a sweep's jobs, live in run directories of
+    their own beside the pipeline run that made the policy and the design."""
     variants: list[str] = choice(["pea", "baseline"], VARIANTS)
     """``pea`` (control type S with the design's spring), ``baseline`` (same recipe, no spring) and, selectable,
     ``baseline_levels`` (no spring, per-robot payload levels: each robot trains at the load it carries, whatever
