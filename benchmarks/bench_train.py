@@ -36,7 +36,7 @@ from rsl_rl.runners import OnPolicyRunner
 
 from legged_design.config import CONF_DIR
 from legged_design.envs.legged_env import LeggedEnv
-from legged_design.rl import runner_config
+from legged_design.rl import runner_config, runner_device
 from legged_design.runtime import seed_everything, set_torch_threads
 from legged_design.sim import BACKENDS
 from legged_design.sim.throughput import raw_physics_rate
@@ -59,7 +59,7 @@ def bench(num_envs: int, backend: str, device: str, iterations: int, warmup: int
     seed_everything(int(cfg.seed))
     set_torch_threads(int(cfg.train.torch_threads))
     env = LeggedEnv(cfg)
-    runner = OnPolicyRunner(env, runner_config(cfg.train), log_dir=None, device="cpu")
+    runner = OnPolicyRunner(env, runner_config(cfg.train), log_dir=None, device=runner_device(cfg.train, env))
     times: list[tuple[float, float]] = []
     log = runner.logger.log
 

@@ -19,13 +19,19 @@ How the laws run in MuJoCo, at every physics substep:
   ``[0, b1, b2]`` gives force ``g·ctrl + b1·q + b2·q̇``, clamped to ``forcerange``. P is ``g = K_p``,
   ``b1 = −K_p``, ``b2 = −K_d`` with ``ctrl = q_default + a_s``; T is ``g = 1``, ``b = 0`` with ``ctrl = a_s``.
   The damping term is then integrated implicitly (``implicitfast``), and no Python runs between substeps.
-- V needs q̇ of the previous substep, so it is computed here between substeps (``needs_substep_loop``).
+- V needs q̇ of the previous substep, so it is recomputed between substeps (``needs_substep_loop``): by the
+  simulation backend, as part of the substep program of :mod:`legged_design.sim.drive` that :func:`drive_spec`
+  builds (numpy between ``mujoco.batch`` calls, a warp kernel inside the captured graph on MuJoCo Warp).
+- The motor's torque-speed envelope (``control.motor_envelope``) is that program's other part: the actuator force
+  range follows the joint speed at every substep (:func:`motor_envelope`).
 - The spring is MuJoCo's passive joint spring (``jnt_stiffness``, ``qpos_spring``), set per environment, so it
   acts on the measured angle at every substep and shows up separately in ``qfrc_spring``.
 """
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,7 +39,8 @@ import mujoco
 import numpy as np
 
 from legged_design.errors import InputError
-from legged_design.robots.description import RobotDescriptionError, match_joints
+from legged_design.robots.description import ActuatorConstants, RobotDescriptionError, match_joints
+from legged_design.sim.drive import DriveSpec, MotorEnvelope, VelocityLaw
 
 CONTROL_TYPES = ("P", "V", "T", "S")
 BASE_LAWS = ("T", "P")
@@ -68,7 +75,8 @@ class ControlLaw:
 
     @property
     def needs_substep_loop(self) -> bool:
-        """Whether the torque must be recomputed in Python at every substep (V control)."""
+        """Whether the torque must be recomputed at every substep from the joint speed (V control: the
+        simulation's substep program, :func:`drive_spec`)."""
         return self.base_law == "V"
 
     def configure_model(self, model: mujoco.MjModel) -> None:
@@ -99,12 +107,16 @@ class ControlLaw:
             return scaled + self.default_joint_pos
         return scaled
 
+    def velocity_law(self, sim_dt: float) -> VelocityLaw:
+        """The V law with this law's gains, for the substep program (``legged_design.sim.drive``)."""
+        return VelocityLaw(kp=self.kp, kd=self.kd, action_scale=self.action_scale, torque_limit=self.torque_limit,
+                           dt=float(sim_dt))
+
     def velocity_torque(
         self, action: np.ndarray, qd: np.ndarray, qd_prev: np.ndarray, sim_dt: float
     ) -> np.ndarray:
         """V law: τ = K_p (a_s − q̇) − K_d (q̇ − q̇_prev)/Δt, clipped to the motor limit."""
-        tau = self.kp * (action * self.action_scale - qd) - self.kd * (qd - qd_prev) / sim_dt
-        return np.clip(tau, -self.torque_limit, self.torque_limit)
+        return self.velocity_law(sim_dt).torque(action, qd, qd_prev)
 
 
 def make_control_law(
@@ -145,6 +157,32 @@ def make_control_law(
         torque_limit=np.full(len(joint_names), float(torque_limit)),
         default_joint_pos=np.asarray(default_joint_pos, dtype=np.float64),
     )
+
+
+def motor_envelope(actuator: ActuatorConstants, torque_limit: float) -> MotorEnvelope:
+    """The drive's torque-speed envelope of :meth:`ActuatorConstants.torque_bounds` at the motor limit
+    ``torque_limit``: its parameters (gain g = N K_t / 2R, back-EMF k_e N with k_e = 60 / (2π kV)) for a device
+    kernel and the method itself for numpy. Without a bus voltage or speed constant the back-EMF part is left out,
+    as the method does."""
+    emf_model = actuator.bus_voltage > 0.0 and actuator.speed_constant > 0.0
+    k_e = 60.0 / (2.0 * math.pi * actuator.speed_constant) if emf_model else 0.0
+    return MotorEnvelope(
+        torque_limit=float(torque_limit),
+        gain=actuator.gear_ratio * actuator.torque_constant / (2.0 * actuator.phase_resistance) if emf_model else 0.0,
+        bus_voltage=float(actuator.bus_voltage) if emf_model else 0.0,
+        emf=k_e * actuator.gear_ratio,
+        velocity_limit=max(float(actuator.velocity_limit), 0.0),
+        bounds=functools.partial(actuator.torque_bounds, torque_limit=float(torque_limit)),
+    )
+
+
+def drive_spec(law: ControlLaw, qpos_adr: np.ndarray, dof_adr: np.ndarray, sim_dt: float,
+               envelope: MotorEnvelope | None) -> DriveSpec:
+    """The substep program of ``law`` for joints at ``qpos_adr`` / ``dof_adr`` (actuator order): the velocity law
+    for V, and the motor envelope when given."""
+    velocity = law.velocity_law(sim_dt) if law.needs_substep_loop else None
+    return DriveSpec(qpos_adr=np.asarray(qpos_adr), dof_adr=np.asarray(dof_adr), envelope=envelope,
+                     velocity_law=velocity)
 
 
 def spring_motor_law(control_cfg: Any, purpose: str) -> str:

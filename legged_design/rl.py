@@ -47,6 +47,11 @@ def runner_config(train_cfg: Any) -> dict:
     }
 
 
+def runner_device(train_cfg: Any, env: LeggedEnv) -> str:
+    """The PPO runner's torch device: ``train.device``, or the environment's (the simulation's) when null."""
+    return str(train_cfg.device) if train_cfg.device is not None else str(env.device)
+
+
 def checkpoints(directory: str | Path) -> list[Path]:
     """``model_<it>.pt`` files in ``directory``, by iteration."""
     directory = Path(directory)
@@ -127,8 +132,9 @@ def read_checkpoint(checkpoint: str | Path) -> dict[str, Any]:
 
 
 def load_policy(env: LeggedEnv, train_cfg: Any, checkpoint: str | Path) -> tuple[OnPolicyRunner, torch.nn.Module]:
-    """Build a runner for ``env`` (no logging), load ``checkpoint``, return it and its inference policy."""
-    runner = OnPolicyRunner(env, runner_config(train_cfg), log_dir=None, device="cpu")
+    """Build a runner for ``env`` (no logging, on :func:`runner_device`), load ``checkpoint``, return it and its
+    inference policy, on the environment's device (it takes the environment's observations)."""
+    runner = OnPolicyRunner(env, runner_config(train_cfg), log_dir=None, device=runner_device(train_cfg, env))
     loaded = read_checkpoint(checkpoint)
     try:
         if runner.alg.load(loaded, {"actor": True, "critic": True, "optimizer": False, "iteration": True}, True):
@@ -138,7 +144,7 @@ def load_policy(env: LeggedEnv, train_cfg: Any, checkpoint: str | Path) -> tuple
             f"checkpoint {checkpoint} does not fit this configuration (observation terms or network sizes "
             f"differ): {str(err).splitlines()[0]}"
         ) from None
-    return runner, runner.get_inference_policy("cpu")
+    return runner, runner.get_inference_policy(str(env.device))
 
 
 def _layouts(env: LeggedEnv, observations: Any) -> dict[str, list[tuple[str, int, float]]]:
@@ -216,7 +222,8 @@ def load_initial_weights(runner: OnPolicyRunner, env: LeggedEnv, checkpoint: Pat
         old, new = _layouts(env, saved.env.observations), _layouts(env, env.cfg.env.observations)
         if old != new:
             obs = env.get_observations()
-            fresh = {"actor": obs["policy"].clone(), "critic": obs["critic"].clone()}
+            # on the host, where the checkpoint's tensors are
+            fresh = {"actor": obs["policy"].cpu().clone(), "critic": obs["critic"].cpu().clone()}
             for model in ("actor", "critic"):
                 key = f"{model}_state_dict"
                 loaded[key] = _widen_inputs(loaded[key], old[model], new[model], fresh[model], model)

@@ -28,16 +28,24 @@ from legged_design.envs.legged_env import LeggedEnv
 from legged_design.errors import InputError
 from legged_design.jsonio import write_json
 from legged_design.paths import RunPaths
-from legged_design.rl import CheckpointError, checkpoints, last_checkpoint, load_initial_weights, runner_config
+from legged_design.rl import (
+    CheckpointError,
+    checkpoints,
+    last_checkpoint,
+    load_initial_weights,
+    runner_config,
+    runner_device,
+)
 from legged_design.runtime import seed_everything, set_torch_threads
 
 #: Sections of the configuration that shape the checkpoints: a resume must agree with ``config.yaml`` on them.
 RESUME_SECTIONS = ("robot", "env", "control", "rewards", "train", "seed")
-#: Keys of those sections a resume may change: the budget, checkpoint spacing, thread counts, and the
-#: initial weights (a resume starts from its own checkpoint, never from ``train.init_checkpoint``).
+#: Keys of those sections a resume may change: the budget, checkpoint spacing, thread counts, the runner's
+#: device (the simulation's, ``sim.*``, is not among the sections either) and the initial weights (a resume
+#: starts from its own checkpoint, never from ``train.init_checkpoint``).
 RESUME_MAY_DIFFER = frozenset({
     "train.max_iterations", "train.save_interval", "train.resume", "train.torch_threads", "env.num_threads",
-    "train.init_checkpoint",
+    "train.init_checkpoint", "train.device",
 })
 _ABSENT = "(absent)"
 
@@ -100,7 +108,7 @@ def _train(cfg: DictConfig, stage: str) -> dict[str, Any]:
             return finished
 
     env = LeggedEnv(cfg)
-    runner = OnPolicyRunner(env, runner_config(cfg.train), log_dir=str(log_dir), device="cpu")
+    runner = OnPolicyRunner(env, runner_config(cfg.train), log_dir=str(log_dir), device=runner_device(cfg.train, env))
 
     done_iterations = 0
     resume_from = load_last_good_checkpoint(runner, log_dir, stage) if cfg.train.resume else None
@@ -243,7 +251,7 @@ def load_last_good_checkpoint(runner: OnPolicyRunner, log_dir: Path, stage: str)
             print(f"[{stage}] checkpoint {path.name} is unreadable ({type(err).__name__}); moved to {bad.name}")
             continue
         try:
-            runner.load(str(path))
+            runner.load(str(path), map_location=str(runner.device))
         except (RuntimeError, KeyError, ValueError, TypeError) as err:
             raise ResumeError(
                 f"checkpoint {path} does not fit this configuration ({_first_line(err)}); restore the network and "

@@ -15,6 +15,7 @@ from legged_design.envs.observations import ObservationError
 from legged_design.envs.springs import SpringFileError
 from legged_design.envs.symmetry import mirror_augmentation
 from legged_design.rewards.pbrs import RewardConfigError
+from legged_design.sim.warp_sim import warp_available
 
 
 def test_default_and_paper_observation_layouts(make_cfg):
@@ -49,9 +50,13 @@ def test_step_contract_fresh_tensors_dones_and_time_outs(make_cfg):
     assert any(k.startswith("rew_") for k in extras["log"])
 
 
+@pytest.mark.parametrize("backend", [
+    "mujoco_batch",
+    pytest.param("warp", marks=pytest.mark.skipif(warp_available() is not None, reason=f"warp: {warp_available()}")),
+])
 @pytest.mark.parametrize("control", ["P", "V", "T", "S"])
-def test_every_control_type_steps_and_limits_motor_torque(make_cfg, control):
-    env = LeggedEnv(make_cfg(f"control={control}", "env.num_envs=8"))
+def test_every_control_type_steps_and_limits_motor_torque(make_cfg, control, backend):
+    env = LeggedEnv(make_cfg(f"control={control}", "env.num_envs=8", f"sim.backend={backend}"))
     gen = torch.Generator().manual_seed(0)
     for _ in range(20):
         obs, reward, done, _ = env.step(3.0 * torch.randn(8, 6, generator=gen))

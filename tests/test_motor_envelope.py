@@ -8,6 +8,7 @@ import torch
 
 from legged_design.envs.legged_env import LeggedEnv
 from legged_design.robots.description import load_robot
+from legged_design.sim.warp_sim import warp_available
 
 ACT = load_robot("bolt").actuator
 
@@ -39,11 +40,16 @@ def test_the_envelope_leaves_the_current_limit_at_low_speed_and_fades_driving_to
     np.testing.assert_allclose(hi_r, -lo)
 
 
+@pytest.mark.parametrize("backend", [
+    "mujoco_batch",
+    pytest.param("warp", marks=pytest.mark.skipif(warp_available() is not None, reason=f"warp: {warp_available()}")),
+])
 @pytest.mark.parametrize("envelope", [True, False])
-def test_the_simulated_motor_follows_the_envelope_on_a_spinning_joint(make_cfg, envelope):
-    # one substep per policy step: the motor torque of the step is bounded at the speed it started with
+def test_the_simulated_motor_follows_the_envelope_on_a_spinning_joint(make_cfg, envelope, backend):
+    """One substep per policy step: the motor torque of the step is bounded at the speed it started with (warp:
+    the envelope kernel inside its graph, in float32)."""
     cfg = make_cfg("control=T", f"control.motor_envelope={str(envelope).lower()}", "env.num_envs=2",
-                   "env.decimation=1", "env.domain_rand.push_robots=false")
+                   "env.decimation=1", "env.domain_rand.push_robots=false", f"sim.backend={backend}")
     env = LeggedEnv(cfg)
     env.reset_all()
     knee = env.qvel_adr.numpy()[2]
@@ -54,11 +60,39 @@ def test_the_simulated_motor_follows_the_envelope_on_a_spinning_joint(make_cfg, 
     action[:, 2] = 100.0  # far beyond the limit: the motor gives what it can
     env.step(action)
     force = env.sim.actuator_force[:, 2]
+    rtol = 1e-9 if backend == "mujoco_batch" else 1e-5
     if envelope:
         bound = _hand_bounds(speed)[1]
         assert bound < ACT.torque_limit
-        np.testing.assert_allclose(force, bound, rtol=1e-9)
+        np.testing.assert_allclose(force, bound, rtol=rtol)
         assert np.all(env.envelope_binding_fraction() == pytest.approx(1 / 6))  # the knee, one of six joints
     else:
-        np.testing.assert_allclose(force, ACT.torque_limit)
+        np.testing.assert_allclose(force, ACT.torque_limit, rtol=rtol)
         assert env.envelope_binding_fraction() is None
+
+
+@pytest.mark.skipif(warp_available() is not None, reason=f"warp: {warp_available()}")
+def test_the_warp_envelope_kernel_gives_the_drive_models_bounds_over_the_speed_range():
+    """The warp backend's envelope kernel sets every actuator's force range to
+    ``ActuatorConstants.torque_bounds`` at the joint's speed, across the range both ways and past the velocity
+    limit (float32)."""
+    from legged_design.control import drive_spec, make_control_law, motor_envelope
+    from legged_design.sim.warp_sim import WarpSim
+
+    robot = load_robot("bolt")
+    model = robot.load_model()
+    law = make_control_law("T", "T", robot.joint_names, robot.default_joint_pos, {"HAA": 1.0, "HFE": 1.0,
+                           "KFE": 1.0}, {}, {}, ACT.torque_limit)
+    law.configure_model(model)
+    joints = np.array([model.joint(name).id for name in robot.joint_names])
+    qadr, vadr = model.jnt_qposadr[joints], model.jnt_dofadr[joints]
+    sim = WarpSim(model, 8)
+    sim.configure_drive(drive_spec(law, qadr, vadr, sim.dt, motor_envelope(ACT, ACT.torque_limit)))
+    speeds = np.linspace(-1.2, 1.2, 48).reshape(8, 6) * ACT.velocity_limit
+    sim.t_qvel[:, torch.as_tensor(vadr)] = torch.as_tensor(speeds, dtype=torch.float32)
+    sim.step(1)
+    lo, hi = ACT.torque_bounds(speeds.astype(np.float32))
+    forcerange = sim.expand("actuator_forcerange")
+    np.testing.assert_allclose(forcerange[..., 0], lo, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(forcerange[..., 1], hi, rtol=1e-5, atol=1e-5)
+    assert (hi < ACT.torque_limit).any() and (lo > -ACT.torque_limit).any() and (hi <= 0.0).any()

@@ -54,11 +54,13 @@ def _start_state(model: mujoco.MjModel, n: int, rng: np.random.Generator) -> tup
 
 def _configure(sim, robot, model, stiffness: np.ndarray, rest: np.ndarray, added: np.ndarray,
                friction: np.ndarray) -> None:
+    """Per-world springs, added masses and friction, written through the torch views of the model fields (on a
+    CUDA device the numpy ones are copies)."""
     joint_ids = np.array([model.joint(name).id for name in robot.joint_names])
     sim.set_joint_springs(joint_ids, stiffness, rest)
     base = model.body("base_link").id
-    sim.expand("body_mass")[:, base] = model.body_mass[base] + added
-    sim.expand("geom_friction")[:, :, 0] = friction[:, None]
+    sim.field("body_mass")[:, base] = torch.as_tensor(model.body_mass[base] + added)
+    sim.field("geom_friction")[:, :, 0] = torch.as_tensor(friction[:, None])
     sim.set_const()
 
 
@@ -93,11 +95,10 @@ def test_the_default_backend_is_mujoco_batch(make_cfg):
 
 
 @needs_warp
-@pytest.mark.parametrize("mirror", [False, True], ids=["views", "mirrored"])
-def test_warp_follows_mujoco_batch_with_the_same_actions_springs_and_masses(robot, mirror):
+def test_warp_follows_mujoco_batch_with_the_same_actions_springs_and_masses(robot):
     """Six robots with different PEA springs, added masses and friction, the same random controls on both
-    backends for 50 substeps: states, sensors and torques agree within the tolerances. ``mirrored`` runs the
-    host-mirror path a CUDA device takes (copies around every call) on the CPU."""
+    backends for 50 substeps: states, sensors and torques agree within the tolerances. The controls are written
+    through the torch views, as the environment writes them, on any warp device."""
     model = robot.load_model()
     n = 6
     rng = np.random.default_rng(1)
@@ -109,7 +110,7 @@ def test_warp_follows_mujoco_batch_with_the_same_actions_springs_and_masses(robo
     batch = BatchSim(model, n)
     from legged_design.sim.warp_sim import WarpSim
 
-    warp = WarpSim(robot.load_model(), n, device=WARP_DEVICE, mirror=mirror)
+    warp = WarpSim(robot.load_model(), n, device=WARP_DEVICE)
     for sim in (batch, warp):
         _configure(sim, robot, sim.model, stiffness, rest, added, friction)
         sim.reset(np.arange(n), qpos, qvel)
@@ -117,8 +118,8 @@ def test_warp_follows_mujoco_batch_with_the_same_actions_springs_and_masses(robo
     for _ in range(25):
         ctrl = rng.uniform(-1.0, 1.0, (n, model.nu))
         for sim in (batch, warp):
-            sim.ctrl[:] = ctrl
-            assert len(sim.step(2)) == 0
+            sim.t_ctrl[:] = torch.as_tensor(ctrl)
+            assert not sim.step(2).any()
         np.testing.assert_allclose(warp.qpos, batch.qpos, atol=QPOS_TOL)
         np.testing.assert_allclose(warp.qvel, batch.qvel, atol=QVEL_TOL)
         np.testing.assert_allclose(warp.actuator_force, batch.actuator_force, atol=FORCE_TOL)
@@ -126,9 +127,12 @@ def test_warp_follows_mujoco_batch_with_the_same_actions_springs_and_masses(robo
     # the per-world fields mattered: the robots' trajectories differ from each other
     assert np.abs(batch.qpos[0] - batch.qpos[5]).max() > 0.05
     assert np.abs(batch.qfrc_spring).max() > 0.1
-    # the torch views are the numpy arrays' memory
+    # the torch views are the warp arrays' memory: a write is what the simulation holds
     warp.t_qpos[0, 0] += 1.0
-    assert warp.qpos[0, 0] == pytest.approx(float(warp.t_qpos[0, 0]))
+    assert warp.wp_data.qpos.numpy()[0, 0] == pytest.approx(float(warp.t_qpos[0, 0]))
+    assert warp.t_qpos.device == warp.torch_device and warp.t_qpos.dtype == torch.float32
+    for name in ("qpos", "qvel", "ctrl", "sensordata", "actuator_force", "qfrc_spring", "site_xpos"):
+        assert getattr(warp, f"t_{name}").data_ptr() == getattr(warp.wp_data, name).ptr, name  # no mirror
 
 
 @needs_warp
@@ -247,3 +251,72 @@ def test_tiny_training_run_on_warp(tmp_path):
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stderr[-3000:]
     assert list((run / "train").glob("model_*.pt")), list((run / "train").iterdir())
+
+
+@needs_warp
+def test_warp_replays_one_captured_graph_per_policy_step(make_cfg, monkeypatch):
+    """On warp's CPU device, as on a GPU, a policy step's substeps (with the motor envelope between them) and the
+    checks after them are one graph replay: no mujoco_warp call runs from Python once the graphs are captured."""
+    import warp as wp
+
+    env = LeggedEnv(make_cfg("env.num_envs=4", "sim.backend=warp", "env.domain_rand.push_robots=false",
+                             "env.episode_length_s=5"))
+    assert env.motor_envelope
+    for _ in range(2):  # the first step runs directly (loading its kernels), the second captures the graph
+        env.step(torch.zeros(4, 6))
+    launches, python_steps = [], []
+    real_launch, real_step = wp.capture_launch, env.sim._mjw.step
+    monkeypatch.setattr(wp, "capture_launch", lambda graph, *a, **k: launches.append(graph) or real_launch(graph))
+    monkeypatch.setattr(env.sim._mjw, "step", lambda *a, **k: python_steps.append(1) or real_step(*a, **k))
+    for _ in range(3):
+        _, _, done, _ = env.step(torch.zeros(4, 6))
+        assert not done.any()
+    assert len(launches) == 3 and len(set(map(id, launches))) == 1 and not python_steps
+    assert ("step", env.decimation, False) in env.sim._graphs
+
+
+@needs_warp
+def test_model_field_writes_land_in_the_warp_model(make_cfg):
+    """Added masses (with the constants derived from them), friction and PEA springs set by the env's events are
+    the warp model's own per-world values."""
+    env = LeggedEnv(make_cfg("env.num_envs=3", "sim.backend=warp", "control=S"))
+    env.set_fixed_added_mass([0.0, 1.0, 2.5])
+    env.set_fixed_design(np.array([1.0, 0.5, 1.5, 0.1, -0.2, -0.8]))
+    env.reset_all()
+    m, base = env.sim.wp_model, env.base_id
+    for name in ("body_mass", "geom_friction", "jnt_stiffness", "qpos_spring", "actuator_forcerange"):
+        assert env.sim.field(name).data_ptr() == getattr(m, name).ptr, name  # the model's own memory
+    np.testing.assert_allclose(m.body_mass.numpy()[:, base], env.base_mass + np.array([0.0, 1.0, 2.5]), rtol=1e-6)
+    np.testing.assert_allclose(m.body_subtreemass.numpy()[:, 0] - m.body_subtreemass.numpy()[0, 0],
+                               [0.0, 1.0, 2.5], atol=1e-5)
+    np.testing.assert_allclose(m.geom_friction.numpy()[:, 0, 0], env.friction.numpy(), rtol=1e-6)
+    assert len(set(env.friction.tolist())) == 3  # drawn per robot
+    k = m.jnt_stiffness.numpy()[:, env.joint_ids]
+    np.testing.assert_allclose(k, np.tile([1.0, 0.5, 1.5, 1.0, 0.5, 1.5], (3, 1)), rtol=1e-6)
+    np.testing.assert_allclose(m.qpos_spring.numpy()[:, env.qpos_adr.numpy()],
+                               np.tile([0.1, -0.2, -0.8, -0.1, -0.2, -0.8], (3, 1)), rtol=1e-6)
+
+
+@needs_warp
+@pytest.mark.parametrize("control", ["V", "P"])
+def test_the_substep_program_on_warp_follows_mujoco_batch(make_cfg, control):
+    """The same actions through the env on both backends, with the motor envelope on: the substep records the
+    substep hook gets (q, q̇ at each substep's start, motor and spring torque applied during it) agree within the
+    equivalence tolerances, so the warp kernels run the velocity law and the envelope as numpy does."""
+    overrides = ("env.num_envs=4", f"control={control}", "env.domain_rand.push_robots=false",
+                 "env.observations.add_noise=false", "env.episode_length_s=5")
+    records = {}
+    for backend in ("mujoco_batch", "warp"):
+        env = LeggedEnv(make_cfg(f"sim.backend={backend}", *overrides))
+        got: list[np.ndarray] = []
+        env.substep_hook = lambda q, qd, tau, spring, got=got: got.append(np.stack([q, qd, tau, spring]))
+        gen = torch.Generator().manual_seed(4)
+        for _ in range(10):
+            env.step(2.0 * torch.randn(4, 6, generator=gen))
+        records[backend] = np.stack(got)
+    batch, warp = records["mujoco_batch"], records["warp"]
+    assert batch.shape == warp.shape == (10 * env.decimation, 4, 4, 6)
+    np.testing.assert_allclose(warp[:, 0], batch[:, 0], atol=QPOS_TOL)
+    np.testing.assert_allclose(warp[:, 1], batch[:, 1], atol=QVEL_TOL)
+    np.testing.assert_allclose(warp[:, 2:], batch[:, 2:], atol=FORCE_TOL)
+    assert np.abs(batch[:, 2]).max() > 0.5  # the motors worked

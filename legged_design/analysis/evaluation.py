@@ -122,17 +122,17 @@ def run_policy(env: LeggedEnv, policy: Any, command: Any, added_mass: Any, durat
             for h in hooks:
                 h.active = t >= settle
             obs, _, _, _ = env.step(policy(obs))
-            terminated = env.terminated.numpy()
+            terminated = env.terminated.cpu().numpy()
             alive = ~fell & ~terminated
             # a robot that falls while settling is respawned by the env: it counts as fallen, not measured afresh
             fell |= terminated
             if t < settle:
                 continue
-            rec["lin"].append(env.base_lin_vel.numpy().copy())
-            rec["ang"].append(env.base_ang_vel.numpy().copy())
-            rec["z"].append(env.base_pos[:, 2].numpy().copy())
-            rec["tau"].append(env.motor_torque.numpy().copy())
-            rec["qd"].append(env.joint_vel.numpy().copy())
+            rec["lin"].append(env.base_lin_vel.cpu().numpy().copy())
+            rec["ang"].append(env.base_ang_vel.cpu().numpy().copy())
+            rec["z"].append(env.base_pos[:, 2].cpu().numpy().copy())
+            rec["tau"].append(env.motor_torque.cpu().numpy().copy())
+            rec["qd"].append(env.joint_vel.cpu().numpy().copy())
             rec["alive"].append(alive)
     env.substep_hook = None
     envelope_binding = env.envelope_binding_fraction()

@@ -46,7 +46,7 @@ def export_policy(runner: Any, env: LeggedEnv, directory: Path) -> dict[str, Any
 
     runner.export_policy_to_onnx(str(directory), "policy.onnx")
     runner.export_policy_to_jit(str(directory), "policy.pt")
-    obs = env.get_observations()
+    obs = env.get_observations().cpu()
     policy = runner.get_inference_policy("cpu")
     with torch.inference_mode():
         reference = policy(obs).numpy()

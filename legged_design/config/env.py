@@ -185,7 +185,8 @@ class SimConfig:
     """Physics backend: ``mujoco_batch`` (MuJoCo's CPU batch, float64) or ``warp`` (MuJoCo Warp, float32; needs
     the ``warp`` extra). ``legged_design.sim.BACKENDS`` lists them."""
     device: str = "cpu"
-    """Warp device of the ``warp`` backend: ``cpu`` or ``cuda[:i]`` (mujoco_batch always runs on the CPU)."""
+    """Warp device of the ``warp`` backend: ``cpu`` or ``cuda[:i]`` (mujoco_batch always runs on the CPU). The
+    environment's tensors live there, and the PPO runner too unless ``train.device`` says otherwise."""
     nconmax: int = count(0, lo=0)
     """Contacts per world of the ``warp`` backend (0: the most the model's geom pairs can make)."""
     njmax: int = count(0, lo=0)

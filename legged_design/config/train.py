@@ -28,6 +28,8 @@ from legged_design.config.evaluation import EpisodesConfig
 VARIANTS: tuple[str, ...] = ("pea", "baseline", "baseline_levels")
 #: The variants without a spring: each is compared with ``pea``.
 NO_SPRING_VARIANTS: tuple[str, ...] = ("baseline", "baseline_levels")
+#: Torch devices the PPO runner may use (null: the simulation's).
+TRAIN_DEVICES: tuple[str | None, ...] = (None, "cpu", "cuda", *(f"cuda:{i}" for i in range(8)))
 
 
 def widths(default: list[int]) -> Any:
@@ -80,6 +82,10 @@ class TrainConfig:
     torch_threads: int = count(0, lo=0)
     """Threads for torch (0: all cores). The simulator waits while torch works, so they do not compete
     (docs/RESULTS.md, PPO threads)."""
+    device: str | None = choice(None, TRAIN_DEVICES)
+    """Torch device of the PPO runner (networks, rollout storage, updates); null: the simulation's device
+    (``sim.device`` for ``sim.backend=warp``, ``cpu`` for mujoco_batch), so that the environment's tensors reach
+    the runner without copies. Another device makes rsl_rl copy observations, rewards and actions every step."""
     algorithm: AlgorithmConfig = field(default_factory=AlgorithmConfig)
     actor: ModelConfig = field(
         default_factory=lambda: ModelConfig(

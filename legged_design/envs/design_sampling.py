@@ -13,6 +13,7 @@ import numpy as np
 import torch
 
 from legged_design.design.params import NUM_PARAMS, DesignBounds
+from legged_design.envs.host_sync import HOST
 
 _NG = 3
 
@@ -28,9 +29,9 @@ class DesignSampler:
         self.gen = generator
 
     def sample(self, n: int) -> np.ndarray:
-        u = torch.rand(n, NUM_PARAMS, generator=self.gen, dtype=torch.float64).numpy()
+        u = torch.rand(n, NUM_PARAMS, generator=self.gen, dtype=torch.float64, device=HOST).numpy()
         theta = self.bounds.from_unit(u)
-        none = torch.rand(n, generator=self.gen).numpy() < self.zero_fraction
+        none = torch.rand(n, generator=self.gen, device=HOST).numpy() < self.zero_fraction
         # K = 0 (or the box's least stiffness): the rest angle has no effect then, keep it at the box's midpoint
         theta[none, :_NG] = self.bounds.lower[:_NG]
         theta[none, _NG:] = 0.5 * (self.bounds.lower[_NG:] + self.bounds.upper[_NG:])

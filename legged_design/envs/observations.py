@@ -44,16 +44,19 @@ class ObsTerm:
 
 
 def _sign(*signs: float) -> Callable[[LeggedEnv, torch.Tensor], torch.Tensor]:
-    s = torch.tensor(signs)
+    copies: dict[tuple[torch.device, torch.dtype], torch.Tensor] = {}  # one per device and dtype, made once
 
     def apply(env: LeggedEnv, x: torch.Tensor) -> torch.Tensor:
-        return x * s.to(x.dtype)
+        s = copies.get((x.device, x.dtype))
+        if s is None:
+            s = copies[(x.device, x.dtype)] = torch.tensor(signs, dtype=x.dtype, device=x.device)
+        return x * s
 
     return apply
 
 
 def _joints(env: LeggedEnv, x: torch.Tensor) -> torch.Tensor:
-    return x[..., env.mirror_index] * env.mirror_sign.to(x.dtype)
+    return x[..., env.mirror_index.to(x.device)] * env.mirror_sign.to(x.device, x.dtype)
 
 
 def _swap_feet(env: LeggedEnv, x: torch.Tensor) -> torch.Tensor:

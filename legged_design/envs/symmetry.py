@@ -23,6 +23,6 @@ def mirror_augmentation(env: Any, obs: TensorDict | None = None, actions: torch.
         obs_out = TensorDict(data, batch_size=[2 * obs.batch_size[0]], device=obs.device)
     act_out = None
     if actions is not None:
-        mirrored = actions[..., env.mirror_index] * env.mirror_sign.to(actions.dtype)
+        mirrored = actions[..., env.mirror_index.to(actions.device)] * env.mirror_sign.to(actions.device, actions.dtype)
         act_out = torch.cat([actions, mirrored], dim=0)
     return obs_out, act_out

@@ -1,4 +1,10 @@
-"""Sum the configured reward terms and PBRS shaping, and keep per-term episode sums for logging."""
+"""Sum the configured reward terms and PBRS shaping, and keep per-term episode sums for logging.
+
+Everything stays on the device of the environment's state: the step's total, the per-term values the curricula
+read, the episode sums, the means of the episodes that end (0-d tensors, read on the host once per training
+iteration), and the finiteness flag of the total, which the environment brings to the host with its other
+per-step flags instead of waiting here.
+"""
 
 from __future__ import annotations
 
@@ -25,10 +31,11 @@ class RewardManager:
         num_envs: batch size.
         pbrs_gamma: γ_pb of the shaping.
         only_positive: clip the total at zero before the termination term is added (legged_gym's option).
+        device: torch device of the sums.
     """
 
     def __init__(self, scales: dict[str, float], potentials: dict[str, float], dt: float, num_envs: int,
-                 pbrs_gamma: float = 1.0, only_positive: bool = False) -> None:
+                 pbrs_gamma: float = 1.0, only_positive: bool = False, device: torch.device | str = "cpu") -> None:
         for name in scales:
             if name not in REWARD_TERMS:
                 raise RewardConfigError(
@@ -38,16 +45,24 @@ class RewardManager:
         self.shaping = PotentialShaping(potentials, pbrs_gamma)
         self.only_positive = only_positive
         names = list(self.scales) + [f"pbrs_{n}" for n in self.shaping.names]
-        self.episode_sums = {n: torch.zeros(num_envs) for n in names}
+        self.device = torch.device(device)
+        # one (terms, N) block, each term's sums a row of it: the episodes that end are read in one operation
+        self._sums = torch.zeros(len(names), num_envs, device=self.device)
+        self.episode_sums = dict(zip(names, self._sums.unbind(0), strict=True))
+        """Per term, the episode's running sum of its weighted reward, ``(num_envs,)`` (views of one block)."""
         self.step_values: dict[str, torch.Tensor] = {}
         """Weighted value of each term on the last step, ``(num_envs,)`` (read by the curricula)."""
+        self.finite = torch.ones((), dtype=torch.bool, device=self.device)
+        """Whether the last total was finite everywhere (0-d, on the device)."""
 
     def before_step(self, env: Any) -> None:
         self.shaping.cache(env)
 
-    def compute(self, env: Any, done: torch.Tensor) -> torch.Tensor:
-        """Total reward of the step that just happened; ``done`` masks the PBRS shaping."""
-        total = torch.zeros(env.num_envs)
+    def compute(self, env: Any, done: torch.Tensor, check: bool = True) -> torch.Tensor:
+        """Total reward of the step that just happened; ``done`` masks the PBRS shaping. With ``check`` a
+        non-finite total raises here (waiting for the device); without it :attr:`finite` holds the flag for
+        :meth:`raise_non_finite`."""
+        total = torch.zeros(env.num_envs, device=done.device)
         for name, weight in self.scales.items():
             if name == "termination":
                 continue
@@ -64,17 +79,21 @@ class RewardManager:
             value = REWARD_TERMS["termination"](env) * self.scales["termination"]
             total += value
             self.episode_sums["termination"] += value
-        if not torch.isfinite(total).all():
-            bad = [n for n in self.scales if not torch.isfinite(REWARD_TERMS[n](env)).all()]
-            raise NonFiniteRewardError(
-                f"non-finite reward from term(s) {bad or ['pbrs']}; check the state for NaN (diverged simulation?)"
-            )
+        self.finite = torch.isfinite(total).all()
+        if check and not self.finite:
+            self.raise_non_finite(env)
         return total
 
-    def pop_episode_sums(self, ids: torch.Tensor, episode_length_s: float) -> dict[str, float]:
-        """Mean per-second reward of each term over the episodes ``ids`` that just ended; zero their sums."""
-        out = {}
-        for name, sums in self.episode_sums.items():
-            out[f"rew_{name}"] = float(sums[ids].mean()) / episode_length_s
-            sums[ids] = 0.0
-        return out
+    def raise_non_finite(self, env: Any) -> None:
+        """Raise :class:`NonFiniteRewardError` naming the terms that are not finite at the current state."""
+        bad = [n for n in self.scales if not torch.isfinite(REWARD_TERMS[n](env)).all()]
+        raise NonFiniteRewardError(
+            f"non-finite reward from term(s) {bad or ['pbrs']}; check the state for NaN (diverged simulation?)"
+        )
+
+    def pop_episode_sums(self, ids: torch.Tensor, episode_length_s: float) -> dict[str, torch.Tensor]:
+        """Mean per-second reward of each term over the episodes ``ids`` (device ids) that just ended, as 0-d
+        float64 tensors on the device; zero their sums."""
+        means = (self._sums[:, ids].mean(dim=1).double() / episode_length_s).unbind(0)
+        self._sums[:, ids] = 0.0
+        return {f"rew_{name}": mean for name, mean in zip(self.episode_sums, means, strict=True)}

@@ -28,7 +28,7 @@ def _stepping(env: Any, planar_only: bool) -> torch.Tensor:
     """Robots asked to step: all with ``rewards.step_at_zero_command``, else those with a planar command (and,
     unless ``planar_only``, a yaw command) above 0.1."""
     if env.reward_cfg.step_at_zero_command:
-        return torch.ones(env.num_envs, dtype=torch.bool)
+        return torch.ones(env.num_envs, dtype=torch.bool, device=env.commands.device)
     moving = torch.norm(env.commands[:, :2], dim=1) > 0.1
     return moving if planar_only else moving | (env.commands[:, 2].abs() > 0.1)
 

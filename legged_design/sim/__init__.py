@@ -2,6 +2,14 @@
 
 ``sim.backend`` picks one (:data:`BACKENDS`): ``mujoco_batch`` (default, MuJoCo's CPU batch) or ``warp``
 (MuJoCo Warp; CPU or CUDA device, optional dependency). :func:`make_sim` builds it from the ``sim`` config.
+
+The interface is torch on the backend's device (``torch_device``): state and derived fields as zero-copy views
+(``t_qpos``, ``t_qvel``, ``t_ctrl``, ``t_sensordata``, ``t_actuator_force``, ``t_qfrc_spring``, ``t_site_xpos``),
+per-world model fields (``field``), ``step`` returning a mask of diverged simulations, ``reset`` / ``forward`` /
+``set_const`` / ``set_joint_springs`` taking ids and values on the device, the substep program of
+:mod:`legged_design.sim.drive` (``configure_drive``, ``drive_action``, ``record_substeps``, ``substep_records``,
+``envelope_counts``) and the deferred buffer checks (``status``, ``check_status``). Numpy names of the same fields
+serve tests and inspection.
 """
 
 from __future__ import annotations

@@ -14,10 +14,16 @@ from typing import Any
 
 def raw_physics_rate(sim: Any, substeps: int, seconds: float, restore_every: int = 10) -> float:
     """Physics steps per second (robots × substeps per second of stepping) of ``sim`` stepping ``substeps`` per
-    call, over at least ``seconds`` of stepping; its state is put back afterwards."""
+    call, over at least ``seconds`` of stepping, without the substep program of an environment (its motor
+    envelope or velocity law, ``legged_design.sim.drive``); its state and program are put back afterwards."""
     snapshot = sim.snapshot()
+    drive, record = sim.drive, sim.record_substeps
     stepped, elapsed = 0, 0.0
     try:
+        sim.record_substeps = False
+        sim.configure_drive(None)
+        for _ in range(2):  # untimed: a graph backend runs the bare substeps once directly, then captures them
+            sim.step(substeps)
         while elapsed < seconds:
             sim.restore(snapshot)
             start = time.perf_counter()
@@ -26,5 +32,7 @@ def raw_physics_rate(sim: Any, substeps: int, seconds: float, restore_every: int
             elapsed += time.perf_counter() - start
             stepped += restore_every
     finally:
+        sim.configure_drive(drive)
+        sim.record_substeps = record
         sim.restore(snapshot)
     return stepped * substeps * sim.num_envs / elapsed

@@ -1,25 +1,35 @@
 """Batched MuJoCo on MuJoCo Warp: the :class:`~legged_design.sim.batch_sim.BatchSim` interface a second time.
 
-One ``mujoco_warp`` model and data hold all ``num_envs`` simulations as worlds. The attributes and methods are
-those of ``BatchSim``, so :class:`~legged_design.envs.legged_env.LeggedEnv` runs unchanged on either:
+One ``mujoco_warp`` model and data hold all ``num_envs`` simulations as worlds, on a warp device (``cpu`` or
+``cuda[:i]``). The attributes and methods are those of ``BatchSim``, so
+:class:`~legged_design.envs.legged_env.LeggedEnv` runs unchanged on either:
 
-- **State and derived fields** (``qpos``, ``qvel``, ``ctrl``, ``sensordata``, ``actuator_force``,
-  ``qfrc_spring``, ``site_xpos``) are numpy arrays and torch tensors (``t_*``). On warp's CPU device they are
-  views of the warp arrays themselves (``wp.to_torch``, no copies): a write is the next step's state. On a CUDA
-  device the environment's numpy/torch side lives on the host, so they are pinned host mirrors: :meth:`step`,
-  :meth:`forward`, :meth:`reset` and :meth:`set_const` upload the state, controls and per-world model fields
-  before and download the state and derived fields after. The device arrays themselves are :attr:`wp_data`.
-- **Per-world model fields** (:meth:`expand`) are the warp model's own batched ``(num_envs, ...)`` fields
-  (``body_mass``, ``geom_friction``, ``actuator_forcerange``, ``jnt_stiffness``, ``qpos_spring`` and the
-  constants :meth:`set_const` derives from the mass), so a write through the returned array is in the next step.
-  The PEA spring is MuJoCo's passive joint spring τ = −K (q − q0), per world.
+- **State and derived fields** are torch tensors on :attr:`WarpSim.torch_device` that *are* the warp arrays
+  (``wp.to_torch``, zero-copy): ``t_qpos``, ``t_qvel``, ``t_ctrl``, ``t_sensordata``, ``t_actuator_force``,
+  ``t_qfrc_spring``, ``t_site_xpos``. A write is the next step's state, on the device; nothing is mirrored on the
+  host. The numpy names (``qpos``, ...) are for tests and inspection: live views on the CPU device, read-only host
+  copies on a CUDA device.
+- **Per-world model fields** (:meth:`WarpSim.field`) are the warp model's own batched ``(num_envs, ...)`` fields
+  (``body_mass``, ``geom_friction``, ``actuator_forcerange``, ``jnt_stiffness``, ``qpos_spring`` and the constants
+  :meth:`WarpSim.set_const` derives from the mass), as torch views: a write lands in the warp model directly. The
+  PEA spring is MuJoCo's passive joint spring τ = −K (q − q0), per world, read by mujoco_warp at every substep.
+- **Graphs**: every warp call sequence (a policy step's substeps with the substep program of
+  :mod:`legged_design.sim.drive` between them and the checks after them; forward; kinematics; reset; set_const)
+  runs directly once (loading the kernels it defines), is then captured as a graph and replayed, on every device:
+  a CUDA graph on a GPU, warp's API capture replayed in C++ on the CPU. The CPU therefore runs the very sequence a
+  GPU runs. A graph is captured again when a model field it reads is replaced (:meth:`WarpSim.field` making a
+  shared field per-world) or the substep program changes (:meth:`WarpSim.configure_drive`).
+- **Streams**: warp's work is ordered after the torch work queued before it on torch's current stream, and
+  torch's later work after it (stream waits, no host synchronisation).
 - **Precision**: MuJoCo Warp computes in float32; the arrays here are float32 (``mujoco.batch``: float64).
-- **Divergence**: after each :meth:`step` a world whose qpos, qvel or qacc is non-finite or beyond MuJoCo's
-  1e10 bound is reset to the model defaults (what MuJoCo does on its bad-qpos/qvel/qacc warnings) and reported.
+- **Divergence**: at the end of each :meth:`WarpSim.step` a world whose qpos, qvel or qacc is non-finite or beyond
+  MuJoCo's bound mjMAXVAL is put back to the model defaults on the device (what MuJoCo does on its
+  bad-qpos/qvel/qacc warnings) and flagged in the returned mask; the caller resets it properly.
 - **Buffers**: contacts and constraint rows are sized from the model (:func:`derived_buffer_sizes`) unless
-  ``sim.nconmax`` / ``sim.njmax`` are set; an overflow raises :class:`SimBufferError` naming the setting.
-- **CUDA graph**: on a CUDA device the ``nstep`` substeps of a :meth:`step` call are captured once as one graph
-  and replayed (re-captured when :meth:`expand` replaces a model field).
+  ``sim.nconmax`` / ``sim.njmax`` are set; an overflow raises :class:`SimBufferError` naming the setting. The
+  overflow flags are reduced on the device (:meth:`WarpSim.status`); reading them is a host synchronisation, done
+  by :meth:`WarpSim.step` itself or, with ``check=False``, left to the caller (:meth:`WarpSim.check_status`), who
+  batches it with its own.
 
 ``mujoco_warp`` is an optional dependency (``pip install -e '.[warp]'``); it is imported when a ``WarpSim`` is
 built, so the rest of the package never needs it.
@@ -29,6 +39,7 @@ from __future__ import annotations
 
 import copy
 import importlib.util
+from collections.abc import Callable
 from typing import Any
 
 import mujoco
@@ -36,6 +47,7 @@ import numpy as np
 import torch
 
 from legged_design.errors import ConfigError, InputError
+from legged_design.sim.drive import BINDING_EPS, RECORD_NAMES, DriveSpec, SubstepProgram
 
 #: Model fields made per-world at construction: the ones the environment edits (added mass, friction, motor
 #: envelope, PEA spring) and the constants ``set_const`` recomputes from the body masses, which must be per-world
@@ -153,7 +165,7 @@ def derived_buffer_sizes(model: mujoco.MjModel) -> tuple[int, int]:
     return max(nconmax, 1), max(njmax, 1)
 
 
-class WarpSim:
+class WarpSim(SubstepProgram):
     """``num_envs`` simulations of one model as the worlds of one MuJoCo Warp model.
 
     Args:
@@ -162,14 +174,14 @@ class WarpSim:
         device: warp device, ``cpu`` or ``cuda[:i]``.
         nconmax: contacts per world; 0 derives it from the model (:func:`derived_buffer_sizes`).
         njmax: constraint rows per world; 0 derives it.
-        mirror: keep host copies of the arrays and transfer them around every call (always on a CUDA device;
-            on the CPU only to test that path).
     """
 
     backend = "warp"
+    dtype = torch.float32
+    """Precision of the state (MuJoCo Warp computes in float32)."""
 
     def __init__(self, model: mujoco.MjModel, num_envs: int, device: str = "cpu", nconmax: int = 0,
-                 njmax: int = 0, mirror: bool = False) -> None:
+                 njmax: int = 0) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs={num_envs} must be at least 1")
         for name, value in (("sim.nconmax", nconmax), ("sim.njmax", njmax)):
@@ -181,14 +193,20 @@ class WarpSim:
             self._device = wp.get_device(device)
         except (RuntimeError, ValueError) as err:
             raise ConfigError(f"sim.device={device!r} is not a warp device here ({err}); use cpu or cuda:0") from err
+        if self._device.is_cuda and not torch.cuda.is_available():
+            raise ConfigError(f"sim.device={device!r}: this torch build sees no CUDA device, so the warp arrays "
+                              "cannot be shared with torch; install a CUDA build of torch or use sim.device=cpu")
+        from legged_design.sim import warp_kernels
+
+        self._kernels = warp_kernels
         self.device = str(self._device)
+        self.torch_device = torch.device(wp.device_to_torch(self._device))
         self.model = model
         self.num_envs = num_envs
         self.dt = float(model.opt.timestep)
         derived = derived_buffer_sizes(model)
         self.nconmax = int(nconmax) or derived[0]
         self.njmax = int(njmax) or derived[1]
-        self._mirror = bool(mirror) or self._device.is_cuda
         with wp.ScopedDevice(self._device):
             batch_sizes = {name: num_envs for name in PER_WORLD_FIELDS}
             self._m = mjw.put_model(model, batch_sizes=batch_sizes)
@@ -196,57 +214,57 @@ class WarpSim:
             self._m.opt.warn_overflow = 0
             data = mujoco.MjData(model)
             self._d = mjw.put_data(model, data, nworld=num_envs, nconmax=self.nconmax, njmax=self.njmax)
-        self._graphs: dict[int, Any] = {}
+            # buffers of the graphs: the reset mask, the checks after a step, the substep program's
+            self._reset_mask = wp.zeros(num_envs, dtype=wp.bool)
+            self._diverged = wp.zeros(num_envs, dtype=wp.bool)
+            self._diverged_total = wp.zeros(1, dtype=wp.int32)
+            self._status = wp.zeros(2, dtype=wp.int32)
+            self._bound = wp.zeros(num_envs, dtype=wp.int32)
+            self._action = wp.zeros((num_envs, model.nu), dtype=float)
+            self._qd_prev = wp.zeros((num_envs, model.nu), dtype=float)
+        self._graphs: dict[Any, Any] = {}
+        self._ran: set[Any] = set()  # keys whose program ran directly once (the next run captures it)
+        self._torch_streams: dict[int, Any] = {}
 
-        # host side: views (CPU) or pinned mirrors (CUDA) of the state, derived fields and model fields
-        self._inputs: list[tuple[Any, Any]] = []  # (device array, host array) uploaded before a call
-        self._outputs: list[tuple[Any, Any]] = []  # downloaded after
-        self.qpos = self._host("qpos", writable=True)
-        self.qvel = self._host("qvel", writable=True)
-        self.ctrl = self._host("ctrl", writable=True)
-        self.sensordata = self._host("sensordata")
-        self.actuator_force = self._host("actuator_force")
-        self.qfrc_spring = self._host("qfrc_spring")
-        self.site_xpos = self._host("site_xpos")
-        self._qacc = wp.to_torch(self._d.qacc)  # device side, for the divergence check only
-        self.t_qpos = torch.from_numpy(self.qpos)
-        self.t_qvel = torch.from_numpy(self.qvel)
-        self.t_ctrl = torch.from_numpy(self.ctrl)
-        self.t_sensordata = torch.from_numpy(self.sensordata)
-        self.t_actuator_force = torch.from_numpy(self.actuator_force)
-        self.t_qfrc_spring = torch.from_numpy(self.qfrc_spring)
-        self._expanded: dict[str, np.ndarray] = {}
-        self.num_diverged = 0
-        """Total number of simulations found diverged since construction."""
+        to_torch = wp.to_torch
+        self.t_qpos = to_torch(self._d.qpos)
+        self.t_qvel = to_torch(self._d.qvel)
+        self.t_ctrl = to_torch(self._d.ctrl)
+        self.t_sensordata = to_torch(self._d.sensordata)
+        self.t_actuator_force = to_torch(self._d.actuator_force)
+        self.t_qfrc_spring = to_torch(self._d.qfrc_spring)
+        self.t_site_xpos = to_torch(self._d.site_xpos)
+        self._t_reset_mask = to_torch(self._reset_mask)
+        self._t_diverged = to_torch(self._diverged)
+        self._t_status = to_torch(self._status)
+        self.drive_action = to_torch(self._action)
+        """Input of the velocity law, (N, nu): the (clipped) policy action."""
+        self._jnt_qposadr = torch.as_tensor(model.jnt_qposadr, dtype=torch.long, device=self.torch_device)
+        self._fields: dict[str, torch.Tensor] = {}
+        # substep program (legged_design.sim.drive)
+        self._drive: DriveSpec | None = None
+        self._drive_arrays: dict[str, Any] = {}
+        self._record = False
+        self._records: dict[int, dict[str, Any]] = {}
+        self._bound_substeps = 0
 
-    # ------------------------------------------------------------------ host views / mirrors
-    def _pair(self, array: Any) -> tuple[Any, np.ndarray]:
-        """A host copy of warp ``array`` (pinned on a CUDA device) and its numpy view (mirror mode)."""
-        wp = self._wp
-        host = wp.empty(array.shape, dtype=array.dtype, device="cpu", pinned=self._device.is_cuda)
-        wp.copy(host, array)
-        return host, wp.to_torch(host).numpy()
+    # ------------------------------------------------------------------ host views (tests, inspection)
+    @staticmethod
+    def _host(tensor: torch.Tensor) -> np.ndarray:
+        """A live numpy view of a CPU tensor; of a device tensor, a read-only host copy (a write would be lost)."""
+        if tensor.device.type == "cpu":
+            return tensor.numpy()
+        out = tensor.cpu().numpy()
+        out.flags.writeable = False
+        return out
 
-    def _host(self, name: str, writable: bool = False) -> np.ndarray:
-        array = getattr(self._d, name)
-        if not self._mirror:
-            return self._wp.to_torch(array).numpy()
-        host, view = self._pair(array)
-        (self._inputs if writable else self._outputs).append((array, host))
-        if writable:
-            self._outputs.append((array, host))
-        return view
-
-    def _upload(self) -> None:
-        if self._mirror:
-            for device_array, host in self._inputs:
-                self._wp.copy(device_array, host)
-
-    def _download(self) -> None:
-        if self._mirror:
-            for device_array, host in self._outputs:
-                self._wp.copy(host, device_array)
-            self._wp.synchronize_device(self._device)
+    qpos = property(lambda self: self._host(self.t_qpos), doc="``t_qpos`` as numpy (see :meth:`_host`).")
+    qvel = property(lambda self: self._host(self.t_qvel), doc="``t_qvel`` as numpy.")
+    ctrl = property(lambda self: self._host(self.t_ctrl), doc="``t_ctrl`` as numpy.")
+    sensordata = property(lambda self: self._host(self.t_sensordata), doc="``t_sensordata`` as numpy.")
+    actuator_force = property(lambda self: self._host(self.t_actuator_force), doc="``t_actuator_force`` as numpy.")
+    qfrc_spring = property(lambda self: self._host(self.t_qfrc_spring), doc="``t_qfrc_spring`` as numpy.")
+    site_xpos = property(lambda self: self._host(self.t_site_xpos), doc="``t_site_xpos`` as numpy.")
 
     @property
     def wp_model(self) -> Any:
@@ -255,43 +273,122 @@ class WarpSim:
 
     @property
     def wp_data(self) -> Any:
-        """The ``mujoco_warp.Data`` (device arrays; on the CPU the same memory as the numpy views)."""
+        """The ``mujoco_warp.Data`` (device arrays; the same memory as the ``t_*`` tensors)."""
         return self._d
 
-    # ------------------------------------------------------------------ stepping
-    def step(self, nstep: int = 1) -> np.ndarray:
-        """Advance every simulation by ``nstep`` physics substeps.
+    @property
+    def num_diverged(self) -> int:
+        """Total number of simulations found diverged since construction (reading it waits for the device)."""
+        return int(self._diverged_total.numpy()[0])
 
-        Returns:
-            Ids of simulations that diverged during the call (empty when all is well); they have been reset to
-            the model defaults, and the caller must reset them properly.
-
-        Raises:
-            SimBufferError: a world needed more contacts or constraint rows than allocated.
-        """
-        wp, mjw = self._wp, self._mjw
-        self._upload()
+    # ------------------------------------------------------------------ graphs and streams
+    def _run(self, key: Any, program: Callable[[], None]) -> None:
+        """Run ``program`` as the replay of its graph under ``key``, ordered after the torch work queued on torch's
+        current stream and before the torch work queued after it. Its first run is direct (it loads the kernels
+        it defines), its second captures the graph, every later one replays it."""
+        wp = self._wp
         with wp.ScopedDevice(self._device):
-            if self._device.is_cuda:
-                graph = self._graphs.get(nstep)
+            torch_stream = self._torch_stream()
+            if torch_stream is not None:
+                self._device.stream.wait_stream(torch_stream)
+            graph = self._graphs.get(key)
+            if graph is None and key not in self._ran:
+                self._ran.add(key)
+                program()
+            else:
                 if graph is None:
                     with wp.ScopedCapture() as capture:
-                        for _ in range(nstep):
-                            mjw.step(self._m, self._d)
-                    graph = self._graphs[nstep] = capture.graph
+                        program()
+                    graph = self._graphs[key] = capture.graph
                 wp.capture_launch(graph)
-            else:
-                for _ in range(nstep):
-                    mjw.step(self._m, self._d)
-            self._check_overflow()
-            ids = self._diverged()
-            if len(ids):
-                self._reset_worlds(ids)
-                self.num_diverged += len(ids)
-        self._download()
-        return ids
+            if torch_stream is not None:
+                torch_stream.wait_stream(self._device.stream)
 
-    def forward(self, ids: np.ndarray | None = None, stage: int = mujoco.mjtStage.mjSTAGE_ACC) -> None:
+    def _torch_stream(self) -> Any:
+        """Torch's current stream on this CUDA device as a warp stream (None on the CPU)."""
+        if not self._device.is_cuda:
+            return None
+        current = torch.cuda.current_stream(self.torch_device)
+        stream = self._torch_streams.get(current.cuda_stream)
+        if stream is None:
+            stream = self._torch_streams[current.cuda_stream] = self._wp.stream_from_torch(current)
+        return stream
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, nstep: int = 1, check: bool = True) -> torch.Tensor:
+        """Advance every simulation by ``nstep`` physics substeps (one graph: the substeps with the substep
+        program between them, then the divergence repair and the overflow reduction).
+
+        Returns:
+            Mask ``(N,)`` of the simulations that diverged during the call, on the device; they have been put back
+            to the model defaults, and the caller must reset them properly.
+
+        Raises:
+            SimBufferError: with ``check`` (the default), when a world needed more contacts or constraint rows than
+                allocated. Without it the flags wait in :meth:`status` for :meth:`check_status`.
+        """
+        record = self._record and self._drive is not None
+        self._run(("step", nstep, record), lambda: self._step_program(nstep, record))
+        if self._drive is not None and self._drive.envelope is not None:
+            self._bound_substeps += nstep
+        if check:
+            self.check_status(self.status().cpu())
+        return self._t_diverged.clone()
+
+    def _step_program(self, nstep: int, record: bool) -> None:
+        wp, mjw, kernels = self._wp, self._mjw, self._kernels
+        m, d = self._m, self._d
+        self._status.zero_()
+        drive = self._drive
+        between = drive is not None and (drive.between_substeps or record)
+        if between:
+            a = self._drive_arrays
+            env, law = drive.envelope, drive.velocity_law
+            rec = self._record_arrays(nstep) if record else self._record_arrays(0)
+            nj = len(drive.dof_adr)
+        for k in range(nstep):
+            if between:
+                wp.launch(kernels.drive_before_substep, dim=(self.num_envs, nj), inputs=[
+                    k, d.qpos, d.qvel, a["qpos_adr"], a["dof_adr"],
+                    int(env is not None), a["torque_limit"], int(env is not None and env.has_emf), a["gain"],
+                    a["bus_voltage"], a["emf"], a["velocity_limit"],
+                    int(law is not None), self._action, a["action_scale"], a["kp"], a["kd"], a["law_limit"],
+                    self.dt, int(record), self._qd_prev, m.actuator_forcerange, d.ctrl, rec["q"], rec["qd"],
+                ])
+            mjw.step(m, d)
+            if between:
+                wp.launch(kernels.drive_after_substep, dim=(self.num_envs, nj), inputs=[
+                    k, d.actuator_force, d.qfrc_spring, a["dof_adr"], m.actuator_forcerange, int(env is not None),
+                    a["torque_limit"], BINDING_EPS, int(record), rec["tau"], rec["tau_spring"], self._bound,
+                ])
+        wp.launch(kernels.repair_diverged, dim=self.num_envs, inputs=[
+            _MAXVAL, m.qpos0, d.qpos, d.qvel, d.qacc, d.qacc_warmstart, d.ctrl, d.act, d.qfrc_applied, d.sensordata,
+            d.actuator_force, d.qfrc_spring, self._diverged, self._diverged_total,
+        ])
+        overflow = self._mjw.OverflowType
+        wp.launch(kernels.overflow_status, dim=self.num_envs, inputs=[
+            d.overflow, int(overflow.NEFC | overflow.NJMAX_NNZ),
+            int(overflow.BROADPHASE | overflow.NARROWPHASE | overflow.CCD), self._status,
+        ])
+
+    def status(self) -> torch.Tensor:
+        """Overflow flags of the last :meth:`step`, on the device: (constraint rows, contacts), 1 where some world
+        overflowed. Solver iteration limits are not flagged: MuJoCo stops there too."""
+        return self._t_status
+
+    def check_status(self, status: torch.Tensor) -> None:
+        """Raise :class:`SimBufferError` for the flags of :meth:`status`, read on the host."""
+        constraint, contact = (bool(v) for v in status.tolist())
+        if not (constraint or contact):
+            return
+        self._d.overflow.zero_()
+        if constraint:
+            raise SimBufferError(f"constraint rows overflowed sim.njmax={self.njmax} (derived: "
+                                 f"{derived_buffer_sizes(self.model)[1]}); raise sim.njmax")
+        raise SimBufferError(f"contacts overflowed sim.nconmax={self.nconmax} (derived: "
+                             f"{derived_buffer_sizes(self.model)[0]}); raise sim.nconmax")
+
+    def forward(self, ids: Any = None, stage: int = mujoco.mjtStage.mjSTAGE_ACC) -> None:
         """Recompute derived fields at the current state.
 
         Every world is recomputed (mujoco_warp has no per-world forward); worlds outside ``ids`` are at the state
@@ -300,38 +397,85 @@ class WarpSim:
         """
         if stage == mujoco.mjtStage.mjSTAGE_NONE:
             return
-        self._upload()
-        with self._wp.ScopedDevice(self._device):
-            if stage == mujoco.mjtStage.mjSTAGE_POS:
-                self._mjw.kinematics(self._m, self._d)
-            else:
-                self._mjw.forward(self._m, self._d)
-        self._download()
+        if stage == mujoco.mjtStage.mjSTAGE_POS:
+            self._run("kinematics", lambda: self._mjw.kinematics(self._m, self._d))
+        else:
+            self._run("forward", lambda: self._mjw.forward(self._m, self._d))
 
-    def reset(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
-              stage: int = mujoco.mjtStage.mjSTAGE_ACC) -> None:
+    def reset(self, ids: Any, qpos: Any, qvel: Any, stage: int = mujoco.mjtStage.mjSTAGE_ACC) -> None:
         """Reset simulations ``ids`` to the given state (controls and warm starts cleared), then compute the
-        forward stages up to ``stage`` (see :meth:`forward`)."""
-        if len(ids) == 0:
+        forward stages up to ``stage`` (see :meth:`forward`). ``ids``, ``qpos`` and ``qvel`` are tensors (on the
+        device: no copies) or arrays, one row per id."""
+        rows = self._device_ids(ids)
+        if len(rows) == 0:
             return
-        ids = np.asarray(ids)
-        self._upload()
-        with self._wp.ScopedDevice(self._device):
-            self._reset_worlds(ids)
-        self._download()
-        self.qpos[ids] = qpos
-        self.qvel[ids] = qvel
-        self.forward(ids, stage=stage)
+        self._t_reset_mask.zero_()
+        self._t_reset_mask[rows] = True
+        self._run("reset", lambda: self._mjw.reset_data(self._m, self._d, self._reset_mask))
+        self.t_qpos[rows] = torch.as_tensor(qpos, device=self.torch_device).to(self.dtype)
+        self.t_qvel[rows] = torch.as_tensor(qvel, device=self.torch_device).to(self.dtype)
+        self.forward(rows, stage=stage)
 
-    def _reset_worlds(self, ids: np.ndarray) -> None:
-        mask = np.zeros(self.num_envs, dtype=bool)
-        mask[ids] = True
-        self._mjw.reset_data(self._m, self._d, self._wp.array(mask, dtype=bool))
+    def _device_ids(self, ids: Any) -> torch.Tensor:
+        return torch.as_tensor(ids, dtype=torch.long, device=self.torch_device)
+
+    # ------------------------------------------------------------------ substep program
+    def configure_drive(self, spec: DriveSpec | None) -> None:
+        """Run ``spec`` (``legged_design.sim.drive``) between the substeps of every later :meth:`step`."""
+        wp = self._wp
+        self._drive = spec
+        self._graphs = {k: g for k, g in self._graphs.items() if not (isinstance(k, tuple) and k[0] == "step")}
+        if spec is None:
+            return
+        env, law = spec.envelope, spec.velocity_law
+        nj = len(spec.dof_adr)
+        zeros = np.zeros(nj)
+
+        def per_joint(values: Any, dtype: Any = float) -> Any:
+            return wp.array(np.asarray(values), dtype=dtype, device=self._device)
+
+        self._drive_arrays = {
+            "qpos_adr": per_joint(spec.qpos_adr, int), "dof_adr": per_joint(spec.dof_adr, int),
+            "torque_limit": float(env.torque_limit) if env is not None else 0.0,
+            "gain": float(env.gain) if env is not None else 0.0,
+            "bus_voltage": float(env.bus_voltage) if env is not None else 0.0,
+            "emf": float(env.emf) if env is not None else 0.0,
+            "velocity_limit": float(env.velocity_limit) if env is not None else 0.0,
+            "action_scale": per_joint(law.action_scale if law is not None else zeros),
+            "kp": per_joint(law.kp if law is not None else zeros),
+            "kd": per_joint(law.kd if law is not None else zeros),
+            "law_limit": per_joint(law.torque_limit if law is not None else zeros),
+        }
+
+    def _record_arrays(self, nstep: int) -> dict[str, Any]:
+        """Record buffers ``(nstep, N, nj)`` for graphs of ``nstep`` substeps (kept: the graphs point at them)."""
+        if nstep not in self._records:
+            nj = len(self._drive.dof_adr) if self._drive is not None else 0
+            with self._wp.ScopedDevice(self._device):
+                self._records[nstep] = {name: self._wp.zeros((nstep, self.num_envs, nj), dtype=float)
+                                        for name in RECORD_NAMES}
+        return self._records[nstep]
+
+    def substep_records(self) -> dict[str, torch.Tensor]:
+        """The last recorded :meth:`step`'s records (``q``, ``qd`` at each substep's start, ``tau``, ``tau_spring``
+        applied during it), each ``(nstep, N, nj)`` on the device; overwritten by the next step."""
+        recorded = [n for n in self._records if n > 0]
+        if not recorded:
+            return {}
+        return {name: self._wp.to_torch(a) for name, a in self._records[recorded[-1]].items()}
+
+    def envelope_counts(self, reset: bool = True) -> tuple[np.ndarray, int]:
+        """Per simulation, the joint-substeps at which the envelope bound the motor torque, and the substeps
+        counted, since the last reset of the counts (reading them waits for the device)."""
+        out = (self._bound.numpy().astype(np.float64), self._bound_substeps)
+        if reset:
+            self._bound.zero_()
+            self._bound_substeps = 0
+        return out
 
     # ------------------------------------------------------------------ snapshots (benchmarks)
     def snapshot(self) -> dict[str, np.ndarray]:
         """Copies of the integration state (qpos, qvel, ctrl, warm start, time) of every simulation."""
-        self._upload()
         return {name: getattr(self._d, name).numpy().copy() for name in ("qpos", "qvel", "ctrl", "act",
                                                                          "qacc_warmstart", "time")}
 
@@ -339,61 +483,58 @@ class WarpSim:
         """Set the integration state saved by :meth:`snapshot`."""
         for name, value in snapshot.items():
             getattr(self._d, name).assign(value)
-        self._download()
 
     # ------------------------------------------------------------------ per-environment model fields
-    def expand(self, name: str) -> np.ndarray:
-        """Live ``(num_envs, ...)`` per-simulation values of model field ``name``: writes land in the warp model
-        (directly on the CPU, uploaded before the next call on a CUDA device)."""
-        if name in self._expanded:
-            return self._expanded[name]
+    def field(self, name: str) -> torch.Tensor:
+        """Live ``(num_envs, ...)`` per-simulation values of model field ``name`` as a torch view of the warp
+        model's array: a write is in the next call. A field shared by all worlds is made per-world first."""
+        view = self._fields.get(name)
+        if view is not None:
+            return view
         field = getattr(self._m, name, None)
         if field is None or not hasattr(field, "shape"):
             raise ConfigError(f"model field {name!r} is not an array of the warp model")
         if field.shape[0] != self.num_envs:
             if field.shape[0] != 1:
                 raise ConfigError(f"model field {name!r} has shape {field.shape}: not a per-world field")
-            wp = self._wp
             tiled = np.repeat(field.numpy(), self.num_envs, axis=0)
-            field = wp.array(tiled, dtype=field.dtype, device=self._device)
+            field = self._wp.array(tiled, dtype=field.dtype, device=self._device)
             setattr(self._m, name, field)
             self._graphs.clear()  # the captured graphs read the replaced array
-        if not self._mirror:
-            view = self._wp.to_torch(field).numpy()
-        else:
-            host, view = self._pair(field)
-            self._inputs.append((field, host))
-        self._expanded[name] = view
+        view = self._fields[name] = self._wp.to_torch(field)
         return view
 
-    def set_joint_springs(self, joint_ids: np.ndarray, stiffness: np.ndarray, rest_angle: np.ndarray,
-                          ids: np.ndarray | None = None) -> None:
+    def expand(self, name: str) -> np.ndarray:
+        """:meth:`field` as numpy: a live view on the CPU device, a read-only host copy on a CUDA device."""
+        return self._host(self.field(name))
+
+    def set_joint_springs(self, joint_ids: Any, stiffness: Any, rest_angle: Any, ids: Any = None) -> None:
         """Passive joint springs τ = −K (q − q0) on hinge joints ``joint_ids``, per simulation.
 
-        ``stiffness`` and ``rest_angle`` broadcast to (len(ids) or num_envs, len(joint_ids)). mujoco_warp reads
-        both fields at every substep, so no constants need recomputing.
+        ``stiffness`` and ``rest_angle`` (tensors, on the device for no copies, or arrays) broadcast to
+        (len(ids) or num_envs, len(joint_ids)). mujoco_warp reads both fields at every substep, so no constants
+        need recomputing.
         """
-        joint_ids = np.asarray(joint_ids)
-        qadr = self.model.jnt_qposadr[joint_ids]
-        rows = np.arange(self.num_envs) if ids is None else np.asarray(ids)
-        # np.ix_: the (rows x joints) block, not the pairs (rows[i], joints[i])
-        self.expand("jnt_stiffness")[np.ix_(rows, joint_ids)] = stiffness
-        self.expand("qpos_spring")[np.ix_(rows, qadr)] = rest_angle
+        joints = self._device_ids(joint_ids)
+        qadr = self._jnt_qposadr[joints]
+        k, q0 = self.field("jnt_stiffness"), self.field("qpos_spring")
+        stiffness = torch.as_tensor(stiffness, device=self.torch_device).to(k.dtype)
+        rest_angle = torch.as_tensor(rest_angle, device=self.torch_device).to(q0.dtype)
+        if ids is None:
+            k[:, joints] = stiffness
+            q0[:, qadr] = rest_angle
+            return
+        rows = self._device_ids(ids)[:, None]
+        # the (rows x joints) block, not the pairs (rows[i], joints[i])
+        k[rows, joints[None, :]] = stiffness
+        q0[rows, qadr[None, :]] = rest_angle
 
-    def set_const(self, ids: np.ndarray | None = None) -> None:
+    def set_const(self, ids: Any = None) -> None:
         """Recompute constants derived from edited model fields (e.g. after a body mass change).
 
         mujoco_warp recomputes all worlds; for unchanged ones that gives the same constants.
         """
-        self._upload()
-        with self._wp.ScopedDevice(self._device):
-            self._mjw.set_const(self._m, self._d)
-        self._download()
-        if self._mirror:  # the derived constants changed on the device: refresh their host copies
-            for name in self._expanded:
-                for device_array, host in self._inputs:
-                    if device_array is getattr(self._m, name):
-                        self._wp.copy(host, device_array)
+        self._run("set_const", lambda: self._mjw.set_const(self._m, self._d))
 
     # ------------------------------------------------------------------ single-environment access
     def get_model(self, env_id: int) -> mujoco.MjModel:
@@ -403,7 +544,7 @@ class WarpSim:
             target = getattr(model, name, None)
             if target is not None and target.size:
                 target[...] = getattr(self._m, name).numpy()[env_id].reshape(target.shape)
-        for name in self._expanded:
+        for name in self._fields:
             if name not in PER_WORLD_FIELDS and hasattr(model, name):
                 target = getattr(model, name)
                 target[...] = getattr(self._m, name).numpy()[env_id].reshape(target.shape)
@@ -420,25 +561,3 @@ class WarpSim:
         data.time = float(self._d.time.numpy()[env_id])
         mujoco.mj_forward(model, data)
         return data
-
-    # ------------------------------------------------------------------ checks
-    def _check_overflow(self) -> None:
-        OverflowType = self._mjw.OverflowType  # noqa: N806 (the optional dependency's enum)
-        flags = int(np.bitwise_or.reduce(self._d.overflow.numpy()))
-        if not flags:
-            return
-        self._d.overflow.zero_()
-        if flags & (OverflowType.NEFC | OverflowType.NJMAX_NNZ):
-            raise SimBufferError(f"constraint rows overflowed sim.njmax={self.njmax} (derived: "
-                                 f"{derived_buffer_sizes(self.model)[1]}); raise sim.njmax")
-        if flags & (OverflowType.BROADPHASE | OverflowType.NARROWPHASE | OverflowType.CCD):
-            raise SimBufferError(f"contacts overflowed sim.nconmax={self.nconmax} (derived: "
-                                 f"{derived_buffer_sizes(self.model)[0]}); raise sim.nconmax")
-        # solver iteration limits (ITERATIONS, LS_ITERATIONS) are not errors: MuJoCo stops there too
-
-    def _diverged(self) -> np.ndarray:
-        qpos, qvel = self._wp.to_torch(self._d.qpos), self._wp.to_torch(self._d.qvel)
-        bad = torch.zeros(self.num_envs, dtype=torch.bool, device=qpos.device)
-        for x in (qpos, qvel, self._qacc):
-            bad |= ~(x.abs() <= _MAXVAL).all(dim=1)  # NaN compares False: caught too
-        return bad.nonzero().flatten().cpu().numpy().astype(np.int64)
