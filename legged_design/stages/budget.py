@@ -2,10 +2,12 @@
 the retraining runs, against training iterations, PEA against each no-spring variant at every budget.
 
 The measurement, the table and the figure are in :mod:`legged_design.analysis.budget_curves`; this stage measures
-every run of ``retrain.variants`` x ``retrain.seeds`` at the checkpoints of ``budget.every`` with the ``payload``
-and ``velocity`` protocols (each kept beside its run in ``budget/``) and writes ``<run_dir>/eval/budget.json`` and
-``<run_dir>/eval/budget.png``. The headline no-spring variant is the one chosen on the retraining runs' selection
-episodes (:func:`legged_design.stages.common.headline_of`).
+every run of the run set (:mod:`legged_design.analysis.run_set`: by default ``retrain.variants`` ×
+``retrain.seeds`` of ``run_dir``; with ``run_set.dirs``, every retraining run of those run directories, by design
+mass) at the checkpoints of ``budget.every`` with the ``payload`` and ``velocity`` protocols (each measurement
+kept beside its run in ``budget/``) and writes ``<run_dir>/eval/budget.json`` and ``budget.png`` (per design mass in
+``by_design_mass/mass_<m>/eval/`` when the set spans several). The headline no-spring variant is the one chosen on
+the retraining runs' selection episodes (:meth:`~legged_design.analysis.run_set.RunGroup.headline`).
 """
 
 from __future__ import annotations
@@ -15,34 +17,41 @@ from typing import Any
 from omegaconf import DictConfig
 
 from legged_design.analysis.budget_curves import budget_table, gap_sentence, plot_budget_curves, run_budget_curve
+from legged_design.analysis.run_set import gather_run_set
 from legged_design.config.schema import evaluation_protocol
-from legged_design.paths import RunPaths
-from legged_design.stages.common import headline_of, stage_main, write_json
+from legged_design.stages.common import stage_main, write_json
 
 
 def evaluate_budget(cfg: DictConfig) -> dict[str, Any]:
-    """Measure every run's kept checkpoints, tabulate them per budget, write the JSON and the figure."""
-    paths = RunPaths.of(cfg)
-    pc = evaluation_protocol(cfg, "payload")
-    vc = evaluation_protocol(cfg, "velocity")
-    if not cfg.budget.velocity_envelope_off:
-        vc.envelope_off_masses = []
-    curves = {name: run_budget_curve(d, int(cfg.budget.every), pc, vc, int(cfg.train.torch_threads))
-              for name, d in paths.retrain_runs(cfg.retrain)}
-    head = headline_of(cfg)
-    table = budget_table(curves, list(cfg.retrain.variants), list(cfg.retrain.seeds),
-                         head["variant"] if head else None, cfg.stats)
-    sentences = [s for m in ("capacity_kg", *(f"max_velocity@{x}" for x in table["velocity_masses"]))
-                 if (s := gap_sentence(table, m))]
-    result = {"every": int(cfg.budget.every), "robots_per_cell": {"payload": int(pc.num_envs),
-                                                                  "velocity": int(vc.num_envs)},
-              "seeds": list(cfg.retrain.seeds), "variants": list(cfg.retrain.variants), **table,
-              "headline_choice": head, "statements": sentences, "runs": curves,
-              "figure": str(plot_budget_curves(curves, table, paths.eval / "budget.png"))}
-    write_json(paths.eval / "budget.json", result)
-    for line in sentences:
-        print(f"[budget] {line}")
-    return result
+    """Measure every run's kept checkpoints, tabulate them per budget and design mass, write the JSON and the
+    figure; the result (``{"by_design_mass": ...}`` for a set of several design masses)."""
+    run_set = gather_run_set(cfg)
+    results = {}
+    for group in run_set.groups:
+        at = group.config(cfg)  # the protocols at the group's design mass
+        pc, vc = evaluation_protocol(at, "payload"), evaluation_protocol(at, "velocity")
+        if not cfg.budget.velocity_envelope_off:
+            vc.envelope_off_masses = []
+        curves = {name: run_budget_curve(d, int(cfg.budget.every), pc, vc, int(cfg.train.torch_threads))
+                  for name, d in group.runs.items()}
+        head = group.headline()
+        table = budget_table(curves, list(group.variants), list(group.seeds), head["variant"] if head else None,
+                             cfg.stats)
+        sentences = [s for m in ("capacity_kg", *(f"max_velocity@{x}" for x in table["velocity_masses"]))
+                     if (s := gap_sentence(table, m))]
+        out = run_set.eval_dir(group)
+        result = {"every": int(cfg.budget.every), "design_mass": group.design_mass,
+                  "robots_per_cell": {"payload": int(pc.num_envs), "velocity": int(vc.num_envs)},
+                  "seeds": list(group.seeds), "variants": list(group.variants), **table, "headline_choice": head,
+                  "statements": sentences, "runs": curves, "run_set": run_set.record(group),
+                  "figure": str(plot_budget_curves(curves, table, out / "budget.png"))}
+        write_json(out / "budget.json", result)
+        for line in sentences:
+            print(f"[budget] {line}" if len(run_set.groups) == 1
+                  else f"[budget] {line} [design mass {group.design_mass:g} kg]")
+        results[group.design_mass] = result
+    run_set.write_index()
+    return run_set.result(results)
 
 
 @stage_main

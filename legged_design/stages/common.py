@@ -96,13 +96,3 @@ def hydra_error_line(err: BaseException) -> str | None:
         lines = [line for line in str(err).splitlines() if line.strip()]
         return "; ".join(lines[:2]) if lines else type(err).__name__
     return None
-
-
-def headline_of(cfg: DictConfig) -> dict[str, Any] | None:
-    """The headline no-spring variant of the retraining runs, chosen on their selection episodes
-    (:func:`legged_design.analysis.selection.headline_no_spring`), for the comparisons of the evaluation stages."""
-    from legged_design.analysis.selection import headline_no_spring
-    from legged_design.paths import RunPaths
-
-    runs = dict(RunPaths.of(cfg).retrain_runs(cfg.retrain))
-    return headline_no_spring(runs, list(cfg.retrain.variants), list(cfg.retrain.seeds))
