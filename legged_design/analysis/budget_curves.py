@@ -197,37 +197,54 @@ def gap_sentence(table: dict[str, Any], metric: str) -> str | None:
 
 
 def plot_budget_curves(curves: dict[str, dict[int, Any]], table: dict[str, Any], path: Path) -> Path:
-    """Capacity (task and falls only) and, per velocity mass, the maximum velocity against iterations: every run
-    thin, each variant's mean thick with its 95 % band over seeds, the speed curriculum's top dashed beside the
-    velocities."""
+    """Top row: capacity (task) and, per velocity mass, the maximum velocity against iterations: every run thin,
+    each variant's mean thick with its Student-t 95 % band over seeds, the speed curriculum's top dashed beside the
+    velocities. Bottom row (with a headline no-spring variant): PEA minus it seed by seed at each budget, the mean
+    with its paired bootstrap 95 % interval."""
     from legged_design.analysis.plots import plt, save_figure  # sets the headless backend first
 
     curves = {n: {int(k): c for k, c in curve.items()} for n, curve in curves.items()}
     panels = ["capacity_kg"] + [f"max_velocity@{m}" for m in table["velocity_masses"]]
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.0), squeeze=False)
+    head = table["headline_baseline"]
+    rows = 2 if head is not None else 1
+    fig, axes = plt.subplots(rows, len(panels), figsize=(5.2 * len(panels), 3.6 * rows), squeeze=False,
+                             sharex=True)
     variants = sorted({variant_of(n) for n in curves}, key=lambda v: (v != PEA, v))
-    for ax, metric in zip(axes[0], panels, strict=True):
-        rows = table["metrics"][metric]["rows"]
-        x = [r["iterations"] for r in rows]
+    for col, metric in enumerate(panels):
+        ax = axes[0][col]
+        rows_m = table["metrics"][metric]["rows"]
+        x = [r["iterations"] for r in rows_m]
         for name, curve in curves.items():
             values = metric_values(curve, metric)
             ax.plot(x, [values[i] for i in x], color=variant_color(name), alpha=0.3, linewidth=0.8)
         for v in variants:
-            mean = np.array([r[v]["mean"] for r in rows])
-            ci = np.nan_to_num(np.array([r[v]["ci95"] for r in rows], dtype=float))
+            mean = np.array([r[v]["mean"] for r in rows_m])
+            ci = np.nan_to_num(np.array([r[v]["ci95"] for r in rows_m], dtype=float))
             ax.plot(x, mean, color=variant_color(f"{v}_s0"), linewidth=2, marker="o", label=v)
             ax.fill_between(x, mean - ci, mean + ci, color=variant_color(f"{v}_s0"), alpha=0.15, linewidth=0)
+        unit = table["metrics"][metric]["unit"]
         if metric.startswith("max_velocity"):
             for name in curves:
                 tops = [table["curriculum_top"][name][i] for i in x]
                 if all(t is not None for t in tops):
                     ax.plot(x, tops, color=variant_color(name), linestyle="--", linewidth=0.8, alpha=0.6)
             ax.set_title(f"max. forward velocity, +{float(metric.split('@')[1]):g} kg (dashed: curriculum top)")
-            ax.set_ylabel("m/s")
         else:
             ax.set_title("payload capacity (task)")
-            ax.set_ylabel("kg")
-        ax.set_xlabel("training iterations")
+        ax.set_ylabel(unit)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
+        if head is not None:
+            low = axes[1][col]
+            b = [r["versus"][head]["bootstrap_ci95"] for r in rows_m]
+            d = np.array([e["mean_difference"] for e in b], dtype=float)
+            lo = np.array([e["difference_ci95"][0] for e in b], dtype=float)
+            hi = np.array([e["difference_ci95"][1] for e in b], dtype=float)
+            low.errorbar(x, d, yerr=np.nan_to_num(np.vstack([d - lo, hi - d])), color="k", marker="o", capsize=3)
+            low.axhline(0.0, color="grey", linewidth=0.8)
+            low.set_title(f"PEA − {head}, paired bootstrap 95 %")
+            low.set_ylabel(unit)
+            low.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("training iterations")
     return save_figure(fig, path)
