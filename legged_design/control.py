@@ -100,23 +100,10 @@ class ControlLaw:
             model.actuator_gainprm[:, 0] = 1.0
             model.actuator_biastype[:] = mujoco.mjtBias.mjBIAS_NONE
 
-    def ctrl_from_action(self, action: np.ndarray) -> np.ndarray:
-        """The actuator control for P and T laws (V: see :meth:`velocity_torque`)."""
-        scaled = action * self.action_scale
-        if self.base_law == "P":
-            return scaled + self.default_joint_pos
-        return scaled
-
     def velocity_law(self, sim_dt: float) -> VelocityLaw:
         """The V law with this law's gains, for the substep program (``legged_design.sim.drive``)."""
         return VelocityLaw(kp=self.kp, kd=self.kd, action_scale=self.action_scale, torque_limit=self.torque_limit,
                            dt=float(sim_dt))
-
-    def velocity_torque(
-        self, action: np.ndarray, qd: np.ndarray, qd_prev: np.ndarray, sim_dt: float
-    ) -> np.ndarray:
-        """V law: τ = K_p (a_s − q̇) − K_d (q̇ − q̇_prev)/Δt, clipped to the motor limit."""
-        return self.velocity_law(sim_dt).torque(action, qd, qd_prev)
 
 
 def make_control_law(

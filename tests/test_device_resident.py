@@ -239,3 +239,24 @@ def test_the_runner_device_is_a_declared_choice(make_cfg):
     check_config(make_cfg("train.device=cuda:0"))
     with pytest.raises(ConfigError, match=r"train\.device = 'tpu' is out of range: must be one of None, 'cpu'"):
         check_config(make_cfg("train.device=tpu"))
+
+
+@pytest.mark.parametrize("backend", ROWS)
+def test_the_state_the_env_keeps_is_its_own_copy_not_the_simulation_s_buffers(make_cfg, backend):
+    # a reset runs a forward pass over the simulation's buffers: the other robots' state must stay as stepped
+    env = LeggedEnv(make_cfg(*BACKENDS[backend], "env.num_envs=4"))
+    for _ in range(3):
+        env.step(torch.zeros(env.num_envs, env.num_actions, device=env.device))
+    kept = {name: getattr(env, name).clone() for name in ("motor_torque", "base_pos", "base_ang_vel", "joint_pos")}
+    env.reset_idx(torch.tensor([0]))
+    for name, before in kept.items():
+        assert torch.equal(getattr(env, name)[1:], before[1:]), name
+
+
+@pytest.mark.parametrize("backend", ROWS)
+def test_episode_lengths_written_into_the_buffer_reach_the_terminations(make_cfg, backend):
+    env = LeggedEnv(make_cfg(*BACKENDS[backend], "env.num_envs=4"))
+    env.episode_length_buf[2:] = env.max_episode_length  # in place, as a test or a script would
+    env.step(torch.zeros(env.num_envs, env.num_actions, device=env.device))
+    assert env.time_outs.tolist() == [False, False, True, True]
+    assert env.episode_length_buf.tolist() == [1, 1, 0, 0]  # the two timed out and were reset

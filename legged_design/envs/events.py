@@ -15,9 +15,9 @@ Reset events run in order on the robots whose episodes end (``fn(env, rows, **pa
 Interval events run every ``interval_steps`` policy steps on all robots: :func:`push_robots` sets a random
 planar base velocity.
 
-Every random number comes from the environment's host generator (``env.gen``) in this order, so that one seed
-gives the same episodes on every backend and device; the results go to the device without a host
-synchronisation (:func:`~legged_design.envs.host_sync.to_device`), and model fields are written through the
+Every random number of these events comes from the environment's host generator (``env.gen``) in this order, so that
+one seed gives the same resets, designs and pushes on every backend and device; the results go to the device without
+a host synchronisation (:func:`~legged_design.envs.host_sync.to_device`), and model fields are written through the
 simulation's torch views of its per-world fields.
 """
 

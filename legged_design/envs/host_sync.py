@@ -1,7 +1,8 @@
 """The crossings between the host and the environment's device on the step path, in one place.
 
 The environment's state lives on the simulation's device (``env.device``); its random draws are made on the host
-(one CPU generator, so that a seed gives the same episodes on every backend and device) and its bookkeeping
+(one CPU generator, so that a seed gives the same resets, commands, designs and pushes on every backend and
+device; the observation noise is torch's, drawn on the device) and its bookkeeping
 (which robots to reset, curricula, episode counters) runs on the host. Two functions carry data across:
 
 - :func:`to_host` is **the** host synchronisation of a policy step: the host waits for the device to finish what

@@ -227,8 +227,8 @@ class LeggedEnv(VecEnv):
         self.feet_air_time = torch.zeros(n, 2, device=dev)
         self.last_contacts = torch.zeros(n, 2, dtype=torch.bool, device=dev)
         self.first_contact = torch.zeros(n, 2, dtype=torch.bool, device=dev)
-        self._episode_length = torch.zeros(n, dtype=torch.long, device=dev)
         self._episode_length_host = torch.zeros(n, dtype=torch.long, device=HOST)
+        self._send_episode_length()
         self.terminated = torch.zeros(n, dtype=torch.bool, device=dev)
         self.time_outs = torch.zeros(n, dtype=torch.bool, device=dev)
         self.common_step_counter = 0
@@ -263,16 +263,25 @@ class LeggedEnv(VecEnv):
     # ================================================================== state kept on both sides
     @property
     def episode_length_buf(self) -> torch.Tensor:
-        """Policy steps of each robot's episode, on the device (the host keeps the same counters)."""
-        return self._episode_length
+        """Policy steps of each robot's episode, on the host: the counters the command timer and the resets keep.
+        Writing into it (``env.episode_length_buf[ids] = n``) or assigning it (rsl_rl draws random lengths before
+        learning) reaches the device copy the terminations read (:attr:`episode_length_device`)."""
+        return self._episode_length_host
 
     @episode_length_buf.setter
     def episode_length_buf(self, value: torch.Tensor) -> None:
-        # rsl_rl assigns random episode lengths before learning: both copies take them
-        value = torch.as_tensor(value, dtype=torch.long)
         with torch.inference_mode():
-            self._episode_length.copy_(value.to(self.device))
-            self._episode_length_host.copy_(value.cpu())
+            self._episode_length_host.copy_(torch.as_tensor(value, dtype=torch.long).cpu())
+        self._send_episode_length()
+
+    @property
+    def episode_length_device(self) -> torch.Tensor:
+        """The episode lengths on the device, sent from the host counters once per step and after every write
+        (the same tensor on a CPU device)."""
+        return self._episode_length
+
+    def _send_episode_length(self) -> None:
+        self._episode_length = to_device(self._episode_length_host, self.device)
 
     @property
     def mass_levels(self) -> MassLevels | None:
@@ -315,8 +324,8 @@ class LeggedEnv(VecEnv):
 
         diverged = self._simulate(actions)
 
-        self._episode_length += 1
         self._episode_length_host += 1
+        self._send_episode_length()  # after any write into episode_length_buf since the last step
         self.common_step_counter += 1
         self.gait_phase = torch.remainder(self.gait_phase + self.gait_frequency * self.dt, 1.0)
         self._refresh_state()
@@ -438,8 +447,8 @@ class LeggedEnv(VecEnv):
             self.gait_phase[d] = to_device(torch.rand(rows.n, generator=self.gen, device=HOST), self.device)
         else:
             self.gait_phase[d] = 0.0
-        self._episode_length[d] = 0
         self._episode_length_host[rows.host] = 0
+        self._send_episode_length()
         self.commands_gen.resample(rows)
         self._refresh_state(d if hasattr(self, "joint_pos") else None)
         self.last_joint_vel[d] = self.joint_vel[d]

@@ -113,8 +113,9 @@ class StateReader:
         force, spring = sim.t_actuator_force, sim.t_qfrc_spring
         if ids is not None:
             qpos, qvel, sd, force, spring = qpos[ids], qvel[ids], sd[ids], force[ids], spring[ids]
-        # one float32 copy per source array; everything below slices those copies
-        qpos, qvel, sdf = qpos.float(), qvel.float(), sd.float()
+        # one float32 copy per source array (a copy also where the simulation is float32 already: its buffers
+        # change under later calls, e.g. a forward pass for other robots' resets); everything below slices them
+        qpos, qvel, sdf = (x.to(torch.float32, copy=True) for x in (qpos, qvel, sd))
         n = qpos.shape[0]
         b, v = self.index.base_qpos, self.index.base_qvel
         base_quat = qpos[:, b + 3 : b + 7]
@@ -127,8 +128,8 @@ class StateReader:
             "projected_gravity": rotate_inverse(base_quat, self.gravity[:n]),
             "joint_pos": qpos[:, self.qpos_adr],
             "joint_vel": qvel[:, self.qvel_adr],
-            "motor_torque": force.float(),
-            "spring_torque": spring[:, self.qvel_adr].float(),
+            "motor_torque": force.to(torch.float32, copy=True),
+            "spring_torque": spring[:, self.qvel_adr].float(),  # indexing copies
             "foot_force": foot_force,
             "foot_vel": sdf[:, self.foot_vel_idx].view(n, -1, 3),
             "foot_contact": foot_force[:, :, 2].abs() > CONTACT_FORCE,

@@ -36,7 +36,7 @@ def base_too_low(env: Any, min_height: float) -> torch.Tensor:
 
 def time_out(env: Any) -> torch.Tensor:
     """The episode ran past its length."""
-    return env.episode_length_buf > env.max_episode_length
+    return env.episode_length_device > env.max_episode_length
 
 
 @dataclass(frozen=True)

@@ -167,7 +167,7 @@ class BatchSim(SubstepProgram):
 
     def status(self) -> torch.Tensor:
         """Flags of the last step still to be judged on the host (:meth:`check_status`): none on this backend."""
-        return torch.zeros(0, dtype=torch.float32)
+        return torch.zeros(0, dtype=torch.float32, device=self.torch_device)
 
     def check_status(self, status: torch.Tensor) -> None:
         """Raise for the flags of :meth:`status` read on the host: nothing to raise on this backend."""

@@ -14,11 +14,12 @@ One ``mujoco_warp`` model and data hold all ``num_envs`` simulations as worlds, 
   :meth:`WarpSim.set_const` derives from the mass), as torch views: a write lands in the warp model directly. The
   PEA spring is MuJoCo's passive joint spring τ = −K (q − q0), per world, read by mujoco_warp at every substep.
 - **Graphs**: every warp call sequence (a policy step's substeps with the substep program of
-  :mod:`legged_design.sim.drive` between them and the checks after them; forward; kinematics; reset; set_const)
-  runs directly once (loading the kernels it defines), is then captured as a graph and replayed, on every device:
-  a CUDA graph on a GPU, warp's API capture replayed in C++ on the CPU. The CPU therefore runs the very sequence a
-  GPU runs. A graph is captured again when a model field it reads is replaced (:meth:`WarpSim.field` making a
-  shared field per-world) or the substep program changes (:meth:`WarpSim.configure_drive`).
+  :mod:`legged_design.sim.drive` between them and the checks after them; forward; kinematics; reset; set_const) runs
+  directly once (loading the kernels it defines), is then captured as a graph and replayed, on every device: a CUDA
+  graph on a GPU, warp's API capture replayed in C++ on the CPU. The CPU therefore runs the same capture and replay
+  code as a GPU (mujoco_warp itself may pick other kernels per device). A graph is captured again when a model field
+  it reads is replaced (:meth:`WarpSim.field` making a shared field per-world) or the substep program changes
+  (:meth:`WarpSim.configure_drive`).
 - **Streams**: warp's work is ordered after the torch work queued before it on torch's current stream, and
   torch's later work after it (stream waits, no host synchronisation).
 - **Precision**: MuJoCo Warp computes in float32; the arrays here are float32 (``mujoco.batch``: float64).
@@ -246,6 +247,7 @@ class WarpSim(SubstepProgram):
         self._drive_arrays: dict[str, Any] = {}
         self._record = False
         self._records: dict[int, dict[str, Any]] = {}
+        self._recorded_substeps = 0
         self._bound_substeps = 0
 
     # ------------------------------------------------------------------ host views (tests, inspection)
@@ -329,6 +331,8 @@ class WarpSim(SubstepProgram):
         """
         record = self._record and self._drive is not None
         self._run(("step", nstep, record), lambda: self._step_program(nstep, record))
+        if record:
+            self._recorded_substeps = nstep  # which buffers the replayed graph wrote
         if self._drive is not None and self._drive.envelope is not None:
             self._bound_substeps += nstep
         if check:
@@ -343,22 +347,22 @@ class WarpSim(SubstepProgram):
         between = drive is not None and (drive.between_substeps or record)
         if between:
             a = self._drive_arrays
-            env, law = drive.envelope, drive.velocity_law
+            envelope, law = drive.envelope, drive.velocity_law
             rec = self._record_arrays(nstep) if record else self._record_arrays(0)
             nj = len(drive.dof_adr)
         for k in range(nstep):
             if between:
                 wp.launch(kernels.drive_before_substep, dim=(self.num_envs, nj), inputs=[
                     k, d.qpos, d.qvel, a["qpos_adr"], a["dof_adr"],
-                    int(env is not None), a["torque_limit"], int(env is not None and env.has_emf), a["gain"],
-                    a["bus_voltage"], a["emf"], a["velocity_limit"],
+                    int(envelope is not None), a["torque_limit"], int(envelope is not None and envelope.has_emf),
+                    a["gain"], a["bus_voltage"], a["emf"], a["velocity_limit"],
                     int(law is not None), self._action, a["action_scale"], a["kp"], a["kd"], a["law_limit"],
                     self.dt, int(record), self._qd_prev, m.actuator_forcerange, d.ctrl, rec["q"], rec["qd"],
                 ])
             mjw.step(m, d)
             if between:
                 wp.launch(kernels.drive_after_substep, dim=(self.num_envs, nj), inputs=[
-                    k, d.actuator_force, d.qfrc_spring, a["dof_adr"], m.actuator_forcerange, int(env is not None),
+                    k, d.actuator_force, d.qfrc_spring, a["dof_adr"], m.actuator_forcerange, int(envelope is not None),
                     a["torque_limit"], BINDING_EPS, int(record), rec["tau"], rec["tau_spring"], self._bound,
                 ])
         wp.launch(kernels.repair_diverged, dim=self.num_envs, inputs=[
@@ -425,9 +429,11 @@ class WarpSim(SubstepProgram):
         wp = self._wp
         self._drive = spec
         self._graphs = {k: g for k, g in self._graphs.items() if not (isinstance(k, tuple) and k[0] == "step")}
+        self._records = {}  # sized for the previous spec's joints; the step graphs that pointed at them are gone
+        self._recorded_substeps = 0
         if spec is None:
             return
-        env, law = spec.envelope, spec.velocity_law
+        envelope, law = spec.envelope, spec.velocity_law
         nj = len(spec.dof_adr)
         zeros = np.zeros(nj)
 
@@ -436,11 +442,11 @@ class WarpSim(SubstepProgram):
 
         self._drive_arrays = {
             "qpos_adr": per_joint(spec.qpos_adr, int), "dof_adr": per_joint(spec.dof_adr, int),
-            "torque_limit": float(env.torque_limit) if env is not None else 0.0,
-            "gain": float(env.gain) if env is not None else 0.0,
-            "bus_voltage": float(env.bus_voltage) if env is not None else 0.0,
-            "emf": float(env.emf) if env is not None else 0.0,
-            "velocity_limit": float(env.velocity_limit) if env is not None else 0.0,
+            "torque_limit": float(envelope.torque_limit) if envelope is not None else 0.0,
+            "gain": float(envelope.gain) if envelope is not None else 0.0,
+            "bus_voltage": float(envelope.bus_voltage) if envelope is not None else 0.0,
+            "emf": float(envelope.emf) if envelope is not None else 0.0,
+            "velocity_limit": float(envelope.velocity_limit) if envelope is not None else 0.0,
             "action_scale": per_joint(law.action_scale if law is not None else zeros),
             "kp": per_joint(law.kp if law is not None else zeros),
             "kd": per_joint(law.kd if law is not None else zeros),
@@ -459,10 +465,9 @@ class WarpSim(SubstepProgram):
     def substep_records(self) -> dict[str, torch.Tensor]:
         """The last recorded :meth:`step`'s records (``q``, ``qd`` at each substep's start, ``tau``, ``tau_spring``
         applied during it), each ``(nstep, N, nj)`` on the device; overwritten by the next step."""
-        recorded = [n for n in self._records if n > 0]
-        if not recorded:
+        if not self._recorded_substeps:
             return {}
-        return {name: self._wp.to_torch(a) for name, a in self._records[recorded[-1]].items()}
+        return {name: self._wp.to_torch(a) for name, a in self._records[self._recorded_substeps].items()}
 
     def envelope_counts(self, reset: bool = True) -> tuple[np.ndarray, int]:
         """Per simulation, the joint-substeps at which the envelope bound the motor torque, and the substeps
