@@ -208,10 +208,14 @@ def test_the_step_names_the_device_of_every_tensor_it_makes(make_cfg):
 @needs_warp
 @needs_cuda
 def test_on_a_gpu_nothing_but_the_one_transfer_waits_for_the_device(make_cfg, monkeypatch):
-    """torch's synchronisation checks raise on any synchronising call in the step, except in the one transfer."""
+    """torch's synchronisation checks raise on any synchronising torch call in the step, except in the one transfer
+    (warp's own waits are not seen by them: the graph replay issues none)."""
     env = LeggedEnv(make_cfg(*BACKENDS["warp_cuda"], *BUSY))
     actions = torch.zeros(env.num_envs, env.num_actions, device=env.device)
-    env.step(actions)  # graphs captured, modules loaded
+    # the first run of each warp program is direct, the second captures it: warm up past both, resets included
+    # (BUSY's short episodes reset every robot within a few steps)
+    for _ in range(6):
+        env.step(actions)
     real = legged_env.to_host
 
     def allowed(packed: torch.Tensor) -> torch.Tensor:
