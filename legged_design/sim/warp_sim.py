@@ -40,7 +40,8 @@ from __future__ import annotations
 
 import copy
 import importlib.util
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import mujoco
@@ -289,10 +290,7 @@ class WarpSim(SubstepProgram):
         current stream and before the torch work queued after it. Its first run is direct (it loads the kernels
         it defines), its second captures the graph, every later one replays it."""
         wp = self._wp
-        with wp.ScopedDevice(self._device):
-            torch_stream = self._torch_stream()
-            if torch_stream is not None:
-                self._device.stream.wait_stream(torch_stream)
+        with self._ordered():
             graph = self._graphs.get(key)
             if graph is None and key not in self._ran:
                 self._ran.add(key)
@@ -303,6 +301,17 @@ class WarpSim(SubstepProgram):
                         program()
                     graph = self._graphs[key] = capture.graph
                 wp.capture_launch(graph)
+
+    @contextmanager
+    def _ordered(self) -> Iterator[None]:
+        """Warp work inside runs on this device after the torch work queued before it on torch's current stream,
+        and torch's later work after it (stream waits on CUDA, no host synchronisation; nothing to order on the
+        CPU). Every warp call outside a graph goes through it too (counters, snapshots, field tiling)."""
+        with self._wp.ScopedDevice(self._device):
+            torch_stream = self._torch_stream()
+            if torch_stream is not None:
+                self._device.stream.wait_stream(torch_stream)
+            yield
             if torch_stream is not None:
                 torch_stream.wait_stream(self._device.stream)
 
@@ -385,7 +394,8 @@ class WarpSim(SubstepProgram):
         constraint, contact = (bool(v) for v in status.tolist())
         if not (constraint or contact):
             return
-        self._d.overflow.zero_()
+        with self._ordered():
+            self._d.overflow.zero_()
         if constraint:
             raise SimBufferError(f"constraint rows overflowed sim.njmax={self.njmax} (derived: "
                                  f"{derived_buffer_sizes(self.model)[1]}); raise sim.njmax")
@@ -472,22 +482,25 @@ class WarpSim(SubstepProgram):
     def envelope_counts(self, reset: bool = True) -> tuple[np.ndarray, int]:
         """Per simulation, the joint-substeps at which the envelope bound the motor torque, and the substeps
         counted, since the last reset of the counts (reading them waits for the device)."""
-        out = (self._bound.numpy().astype(np.float64), self._bound_substeps)
-        if reset:
-            self._bound.zero_()
-            self._bound_substeps = 0
+        with self._ordered():
+            out = (self._bound.numpy().astype(np.float64), self._bound_substeps)
+            if reset:
+                self._bound.zero_()
+                self._bound_substeps = 0
         return out
 
     # ------------------------------------------------------------------ snapshots (benchmarks)
     def snapshot(self) -> dict[str, np.ndarray]:
         """Copies of the integration state (qpos, qvel, ctrl, warm start, time) of every simulation."""
-        return {name: getattr(self._d, name).numpy().copy() for name in ("qpos", "qvel", "ctrl", "act",
-                                                                         "qacc_warmstart", "time")}
+        with self._ordered():
+            return {name: getattr(self._d, name).numpy().copy() for name in ("qpos", "qvel", "ctrl", "act",
+                                                                             "qacc_warmstart", "time")}
 
     def restore(self, snapshot: dict[str, np.ndarray]) -> None:
         """Set the integration state saved by :meth:`snapshot`."""
-        for name, value in snapshot.items():
-            getattr(self._d, name).assign(value)
+        with self._ordered():
+            for name, value in snapshot.items():
+                getattr(self._d, name).assign(value)
 
     # ------------------------------------------------------------------ per-environment model fields
     def field(self, name: str) -> torch.Tensor:
@@ -502,8 +515,9 @@ class WarpSim(SubstepProgram):
         if field.shape[0] != self.num_envs:
             if field.shape[0] != 1:
                 raise ConfigError(f"model field {name!r} has shape {field.shape}: not a per-world field")
-            tiled = np.repeat(field.numpy(), self.num_envs, axis=0)
-            field = self._wp.array(tiled, dtype=field.dtype, device=self._device)
+            with self._ordered():
+                tiled = np.repeat(field.numpy(), self.num_envs, axis=0)
+                field = self._wp.array(tiled, dtype=field.dtype, device=self._device)
             setattr(self._m, name, field)
             self._graphs.clear()  # the captured graphs read the replaced array
         view = self._fields[name] = self._wp.to_torch(field)
