@@ -198,7 +198,7 @@ class WarpSim(SubstepProgram):
         if self._device.is_cuda and not torch.cuda.is_available():
             raise ConfigError(f"sim.device={device!r}: this torch build sees no CUDA device, so the warp arrays "
                               "cannot be shared with torch; install a CUDA build of torch or use sim.device=cpu")
-        from legged_design.sim import warp_kernels
+        import legged_design.sim.warp_kernels as warp_kernels
 
         self._kernels = warp_kernels
         self.device = str(self._device)

@@ -15,7 +15,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from legged_design.analysis.report import registry
+import legged_design.analysis.report.registry as registry
 from legged_design.analysis.report.document import ReportDoc
 from legged_design.analysis.report.registry import Section, SectionContext, render_sections, report_section
 from legged_design.config.run_set import run_set_patterns
