@@ -31,7 +31,7 @@ HEADLINE := "retrain.seeds=$(HEADLINE_SEEDS)" "retrain.variants=$(HEADLINE_VARIA
   payload.num_envs=50 cot.num_envs=50
 
 .PHONY: help install test test-all test-slow lint bench bench-env bench-train gpu-check bench-objective compare-rewards train train-conditioned conditioned-map play eval-walk tensorboard \
-        rollout optimize compare-optimizers bo-recovery retrain velocity cot payload budget statics closed-loop codesign-loop codesign report report-check pipeline headline clean-runs
+        rollout optimize compare-optimizers bo-recovery retrain velocity cot payload headline-table budget statics closed-loop codesign-loop codesign report report-check pipeline headline clean-runs
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-20s %s\n", $$1, $$2}'
@@ -116,6 +116,9 @@ cot: $(PY)  ## cost of transport over velocities and masses -> runs/$(NAME)/eval
 payload: $(PY)  ## payload capacity of the retrained policies, PEA vs baseline -> runs/$(NAME)/eval/payload.json
 	$(RUN).payload $(OVR)
 
+headline-table: $(PY)  ## PEA against each no-spring variant and the base policy on capacity and maximum velocity, one table -> runs/$(NAME)/eval/headline_table.{json,md}
+	$(RUN).headline_table $(OVR)
+
 budget: $(PY)  ## capacity and maximum velocity of every kept retraining checkpoint against iterations, PEA vs each no-spring variant -> runs/$(NAME)/eval/budget.json
 	$(RUN).budget $(OVR)
 
@@ -140,11 +143,12 @@ report-check: $(PY)  ## render the report in headless Chromium (installed if mis
 pipeline: $(PY)  ## all stages into runs/$(NAME)/, skipping finished ones
 	$(RUN).pipeline $(OVR)
 
-headline: $(PY)  ## after pipeline: velocity, COT and payload over HEADLINE_SEEDS seeds of HEADLINE_VARIANTS, 50 robots per cell (only new runs are trained and swept)
+headline: $(PY)  ## after pipeline: velocity, COT, payload and the headline table over HEADLINE_SEEDS seeds of HEADLINE_VARIANTS, 50 robots per cell (only new runs are trained and swept)
 	$(RUN).retrain $(OVR) $(HEADLINE)
 	$(RUN).velocity $(OVR) $(HEADLINE)
 	$(RUN).cot $(OVR) $(HEADLINE)
 	$(RUN).payload $(OVR) $(HEADLINE)
+	$(RUN).headline_table $(OVR) $(HEADLINE)
 	$(RUN).report $(OVR) $(HEADLINE)
 
 clean-runs:  ## delete all outputs under runs/

@@ -31,14 +31,15 @@ def _output_mark(root: Path) -> tuple[int, int]:
     return count, newest
 
 
-STAGES = {"train", "eval-walk", "rollout", "optimize", "retrain", "velocity", "cot", "payload", "statics",
-          "closed-loop", "report"}
+STAGES = {"train", "eval-walk", "rollout", "optimize", "retrain", "velocity", "cot", "payload", "headline-table",
+          "statics", "closed-loop", "report"}
 #: The pipeline's run in these tests: one design mass, roll-outs at 0 kg and at it.
 RUN = ("design.masses=[3.0]", "rollout.masses=[0.0,3.0]", "retrain.design_mass=3.0")
 #: What names each stage's part of the report (a heading, or for retrain the checkpoint table's rows).
 REPORT_MARKERS = {"train": "Training", "eval-walk": "Walking evaluation", "rollout": "Roll-outs",
                   "optimize": "Table I", "retrain": "retrain/pea_s0", "velocity": "Maximum forward velocity",
-                  "cot": "Cost of transport", "payload": "Payload", "statics": "statics.png",
+                  "cot": "Cost of transport", "payload": "Payload", "headline-table": "The headline comparison",
+                  "statics": "statics.png",
                   "closed-loop": "Closed-loop design check"}
 
 

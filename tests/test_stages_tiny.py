@@ -339,3 +339,36 @@ def test_the_budget_curves_measure_each_kept_checkpoint_with_the_payload_and_vel
     again = evaluate_budget(cfg)["metrics"]  # NaN intervals with one seed: compare as JSON text
     assert json.dumps(again, sort_keys=True) == json.dumps(result["metrics"], sort_keys=True)
     assert capsys.readouterr().out.count("reusing") == len(RUNS)  # every checkpoint read back, none measured
+
+
+def test_the_headline_table_reads_the_payload_and_velocity_results_and_the_report_shows_it(tiny_run):
+    from legged_design.stages.headline_table import MissingResultError, tabulate_headline
+    from legged_design.stages.payload import evaluate_payload
+    from legged_design.stages.report import build_report
+    from legged_design.stages.velocity import evaluate_velocity
+
+    cfg = tiny_run()
+    root = Path(cfg.run_dir)
+    payload, velocity = evaluate_payload(cfg), evaluate_velocity(cfg)
+    table = tabulate_headline(cfg)
+    saved = json.loads((root / "eval" / "headline_table.json").read_text())
+    assert saved["design_mass"] == DESIGN_MASS and saved["seeds"] == [0]
+    assert saved["robots_per_cell"] == {"payload": int(cfg.payload.num_envs), "velocity": int(cfg.velocity.num_envs)}
+    # one row per metric and comparator: the no-spring variant and the base policy the retraining started from
+    metrics = {"capacity_kg", "capacity_falls_only_kg", "max_velocity@0", f"max_velocity@{DESIGN_MASS:g}"}
+    pairs = {(r["metric"], r["versus"]) for r in table["rows"]}
+    assert pairs == {(m, v) for m in metrics for v in ("baseline", "base")}
+    cap = next(r for r in table["rows"] if r["metric"] == "capacity_kg" and r["versus"] == "baseline")
+    pea_capacity = payload["variants"]["pea"]["capacity_kg"]["per_seed"][0]
+    assert cap["pea"]["per_seed"] == [pea_capacity or 0.0]
+    vel = next(r for r in table["rows"] if r["metric"] == "max_velocity@0" and r["versus"] == "base")
+    assert vel["other"]["per_seed"] == [velocity["table"][0]["reference"]["base"]["max_velocity"]]
+    assert table["design_mass_carried"]["of"] == 1
+    assert (root / "eval" / "headline_table.md").read_text().count("\n| ") == 1 + len(table["rows"])
+    assert "The headline comparison" in build_report(cfg).read_text()
+    (root / "eval" / "velocity.json").rename(root / "eval" / "velocity.json.kept")
+    try:
+        with pytest.raises(MissingResultError, match=r"make velocity"):
+            tabulate_headline(cfg)
+    finally:
+        (root / "eval" / "velocity.json.kept").rename(root / "eval" / "velocity.json")

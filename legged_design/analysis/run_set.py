@@ -36,7 +36,7 @@ import hashlib
 import json
 import subprocess
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -297,6 +297,14 @@ class RunGroup:
         start = Path(starts.pop())
         return start.parent if start.is_file() else None
 
+    def sweep(self, stage: str, measure: Callable[[Path], dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        """``measure`` of every run of the group, by run name, each announced as ``[<stage>] <run dir>``."""
+        runs = {}
+        for name, d in self.runs.items():
+            print(f"[{stage}] {d}")
+            runs[name] = measure(d)
+        return runs
+
     def headline(self) -> dict[str, Any] | None:
         """The headline no-spring variant of the group, chosen on its runs' selection episodes
         (:func:`legged_design.analysis.selection.headline_no_spring`)."""
@@ -346,6 +354,24 @@ class RunSet:
         if len(self.groups) == 1:
             return per_group[self.groups[0].design_mass]
         return {"by_design_mass": {str(m): r for m, r in per_group.items()}}
+
+    def evaluate(self, stage: str,
+                 evaluate_group: Callable[[RunGroup, Path], tuple[dict[str, Any], list[str]]]) -> dict[str, Any]:
+        """Run one evaluation stage over the set. For each group, ``evaluate_group(group, eval_dir)`` gives its
+        result (figures written into ``eval_dir``) and the summary lines to print; the result gets the group's
+        ``run_set`` record and goes to ``<eval_dir>/<stage>.json``, the lines are printed (tagged with the design
+        mass when the set spans several). Then the index is written; returns :meth:`result`."""
+        results = {}
+        for group in self.groups:
+            out = self.eval_dir(group)
+            result, lines = evaluate_group(group, out)
+            result["run_set"] = self.record(group)
+            write_json(out / f"{stage}.json", result)
+            for line in lines:
+                print(line if len(self.groups) == 1 else f"{line} [design mass {group.design_mass:g} kg]")
+            results[group.design_mass] = result
+        self.write_index()
+        return self.result(results)
 
 
 def _finished(member_dir: Path) -> bool:

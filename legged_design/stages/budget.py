@@ -12,46 +12,42 @@ the retraining runs' selection episodes (:meth:`~legged_design.analysis.run_set.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig
 
 from legged_design.analysis.budget_curves import budget_table, gap_sentence, plot_budget_curves, run_budget_curve
-from legged_design.analysis.run_set import gather_run_set
+from legged_design.analysis.run_set import RunGroup, gather_run_set
 from legged_design.config.schema import evaluation_protocol
-from legged_design.stages.common import stage_main, write_json
+from legged_design.stages.common import stage_main
 
 
 def evaluate_budget(cfg: DictConfig) -> dict[str, Any]:
     """Measure every run's kept checkpoints, tabulate them per budget and design mass, write the JSON and the
     figure; the result (``{"by_design_mass": ...}`` for a set of several design masses)."""
     run_set = gather_run_set(cfg)
-    results = {}
-    for group in run_set.groups:
+    threads, every = int(cfg.train.torch_threads), int(cfg.budget.every)
+
+    def evaluate(group: RunGroup, out: Path) -> tuple[dict[str, Any], list[str]]:
         at = group.config(cfg)  # the protocols at the group's design mass
         pc, vc = evaluation_protocol(at, "payload"), evaluation_protocol(at, "velocity")
         if not cfg.budget.velocity_envelope_off:
             vc.envelope_off_masses = []
-        curves = {name: run_budget_curve(d, int(cfg.budget.every), pc, vc, int(cfg.train.torch_threads))
-                  for name, d in group.runs.items()}
+        curves = {name: run_budget_curve(d, every, pc, vc, threads) for name, d in group.runs.items()}
         head = group.headline()
         table = budget_table(curves, list(group.variants), list(group.seeds), head["variant"] if head else None,
                              cfg.stats)
         sentences = [s for m in ("capacity_kg", *(f"max_velocity@{x}" for x in table["velocity_masses"]))
                      if (s := gap_sentence(table, m))]
-        out = run_set.eval_dir(group)
-        result = {"every": int(cfg.budget.every), "design_mass": group.design_mass,
+        result = {"every": every, "design_mass": group.design_mass,
                   "robots_per_cell": {"payload": int(pc.num_envs), "velocity": int(vc.num_envs)},
                   "seeds": list(group.seeds), "variants": list(group.variants), **table, "headline_choice": head,
-                  "statements": sentences, "runs": curves, "run_set": run_set.record(group),
+                  "statements": sentences, "runs": curves,
                   "figure": str(plot_budget_curves(curves, table, out / "budget.png"))}
-        write_json(out / "budget.json", result)
-        for line in sentences:
-            print(f"[budget] {line}" if len(run_set.groups) == 1
-                  else f"[budget] {line} [design mass {group.design_mass:g} kg]")
-        results[group.design_mass] = result
-    run_set.write_index()
-    return run_set.result(results)
+        return result, [f"[budget] {line}" for line in sentences]
+
+    return run_set.evaluate("budget", evaluate)
 
 
 @stage_main

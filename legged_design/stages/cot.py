@@ -12,37 +12,31 @@ episodes (:meth:`~legged_design.analysis.run_set.RunGroup.headline`).
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig
 
 from legged_design.analysis.cot import cot_result, cot_sweep, plot_cot, summary_lines
-from legged_design.analysis.run_set import gather_run_set
+from legged_design.analysis.run_set import RunGroup, gather_run_set
 from legged_design.config.schema import evaluation_protocol
-from legged_design.stages.common import stage_main, write_json
+from legged_design.stages.common import stage_main
 
 
 def evaluate_cot(cfg: DictConfig) -> dict[str, Any]:
     """Sweep every retrained policy of the run set, aggregate over seeds per design mass, write the JSON and the
     figure; the result (``{"by_design_mass": ...}`` for a set of several design masses)."""
     run_set = gather_run_set(cfg)
-    results = {}
-    for group in run_set.groups:
+    threads = int(cfg.train.torch_threads)
+
+    def evaluate(group: RunGroup, out: Path) -> tuple[dict[str, Any], list[str]]:
         cc = evaluation_protocol(group.config(cfg), "cot")  # at the group's design mass
-        runs: dict[str, dict[str, Any]] = {}
-        for name, d in group.runs.items():
-            print(f"[cot] {d}")
-            runs[name] = cot_sweep(d, cc, int(cfg.train.torch_threads))
+        runs = group.sweep("cot", lambda d: cot_sweep(d, cc, threads))
         result = cot_result(cc, runs, list(group.variants), group.headline())
-        result["run_set"] = run_set.record(group)
-        out = run_set.eval_dir(group)
         result["figure"] = str(plot_cot(result["summary"], out / "cot.png", float(cc.max_fall_rate)))
-        write_json(out / "cot.json", result)
-        for line in summary_lines(result):
-            print(line if len(run_set.groups) == 1 else f"{line} [design mass {group.design_mass:g} kg]")
-        results[group.design_mass] = result
-    run_set.write_index()
-    return run_set.result(results)
+        return result, summary_lines(result)
+
+    return run_set.evaluate("cot", evaluate)
 
 
 @stage_main

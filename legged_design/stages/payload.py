@@ -13,6 +13,7 @@ policy the retraining fine-tuned from, when every run shares one, is swept too a
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig
@@ -23,35 +24,28 @@ from legged_design.analysis.payload import (
     policy_payload,
     summary_lines,
 )
-from legged_design.analysis.run_set import gather_run_set
+from legged_design.analysis.run_set import RunGroup, gather_run_set
 from legged_design.config.schema import evaluation_protocol
-from legged_design.stages.common import stage_main, write_json
+from legged_design.stages.common import stage_main
 
 
 def evaluate_payload(cfg: DictConfig) -> dict[str, Any]:
     """Sweep every retrained policy of the run set, summarise over seeds per design mass, write the JSON and the
     figure; the result (``{"by_design_mass": ...}`` for a set of several design masses)."""
     run_set = gather_run_set(cfg)
-    results = {}
-    for group in run_set.groups:
+    threads = int(cfg.train.torch_threads)
+
+    def evaluate(group: RunGroup, out: Path) -> tuple[dict[str, Any], list[str]]:
         pc = evaluation_protocol(group.config(cfg), "payload")  # at the group's design mass
-        runs: dict[str, dict[str, Any]] = {}
-        for name, d in group.runs.items():
-            print(f"[payload] {d}")
-            runs[name] = policy_payload(d, pc, int(cfg.train.torch_threads))
+        runs = group.sweep("payload", lambda d: policy_payload(d, pc, threads))
         base = group.base_policy_dir()  # the unretrained policy, the reference row
-        reference = {"base": policy_payload(base, pc, int(cfg.train.torch_threads))} if base else None
+        reference = {"base": policy_payload(base, pc, threads)} if base else None
         result = payload_result(pc, runs, list(group.variants), list(group.seeds), group.design_mass,
                                 group.headline(), cfg.stats, reference)
-        result["run_set"] = run_set.record(group)
-        out = run_set.eval_dir(group)
         result["figure"] = str(plot_payload(runs, list(pc.commands), float(pc.max_fall_rate), out / "payload.png"))
-        write_json(out / "payload.json", result)
-        for line in summary_lines(result):
-            print(line if len(run_set.groups) == 1 else f"{line} [design mass {group.design_mass:g} kg]")
-        results[group.design_mass] = result
-    run_set.write_index()
-    return run_set.result(results)
+        return result, summary_lines(result)
+
+    return run_set.evaluate("payload", evaluate)
 
 
 @stage_main

@@ -1,9 +1,10 @@
 """Stage ``pipeline`` (``make pipeline``): every stage in order into one run directory.
 
-train → eval-walk → rollout → optimize → retrain → velocity → cot → payload → statics → closed-loop → report. A
-finished stage is recorded in ``<run_dir>/pipeline.json`` (with its wall time) and skipped on the next run; an
-interrupted stage is re-entered and resumes from what it had saved (checkpoints, roll-out files, BO histories). The
-``PIPELINE_STAGES`` environment variable (comma-separated stage names) restricts a run to some stages.
+train → eval-walk → rollout → optimize → retrain → velocity → cot → payload → headline-table → statics →
+closed-loop → report. A finished stage is recorded in ``<run_dir>/pipeline.json`` (with its wall time) and skipped
+on the next run; an interrupted stage is re-entered and resumes from what it had saved (checkpoints, roll-out
+files, BO histories). The ``PIPELINE_STAGES`` environment variable (comma-separated stage names) restricts a run
+to some stages.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from legged_design.paths import RunPaths
 from legged_design.stages.closed_loop import check_designs
 from legged_design.stages.common import stage_main, write_json
 from legged_design.stages.cot import evaluate_cot
+from legged_design.stages.headline_table import tabulate_headline
 from legged_design.stages.optimize import run_optimize
 from legged_design.stages.payload import evaluate_payload
 from legged_design.stages.play import evaluate_walking
@@ -49,6 +51,7 @@ STAGES: list[tuple[str, Callable[[DictConfig], Any]]] = [
     ("velocity", evaluate_velocity),
     ("cot", evaluate_cot),
     ("payload", evaluate_payload),
+    ("headline-table", tabulate_headline),
     ("statics", evaluate_statics),
     ("closed-loop", check_designs),
     ("report", build_report),

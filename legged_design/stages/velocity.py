@@ -14,11 +14,12 @@ run shares one, is swept too as the ``base`` reference row
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig
 
-from legged_design.analysis.run_set import gather_run_set
+from legged_design.analysis.run_set import RunGroup, gather_run_set
 from legged_design.analysis.velocity import (
     plot_velocity_curves,
     summary_lines,
@@ -26,33 +27,26 @@ from legged_design.analysis.velocity import (
     velocity_sweep,
 )
 from legged_design.config.schema import evaluation_protocol
-from legged_design.stages.common import stage_main, write_json
+from legged_design.stages.common import stage_main
 
 
 def evaluate_velocity(cfg: DictConfig) -> dict[str, Any]:
     """Sweep every retrained policy of the run set, tabulate PEA against baseline per design mass, write the JSON
     and the figure; the result (``{"by_design_mass": ...}`` for a set of several design masses)."""
     run_set = gather_run_set(cfg)
-    results = {}
-    for group in run_set.groups:
+    threads = int(cfg.train.torch_threads)
+
+    def evaluate(group: RunGroup, out: Path) -> tuple[dict[str, Any], list[str]]:
         vc = evaluation_protocol(group.config(cfg), "velocity")  # at the group's design mass
-        runs: dict[str, dict[str, Any]] = {}
-        for name, d in group.runs.items():
-            print(f"[velocity] {d}")
-            runs[name] = velocity_sweep(d, vc, int(cfg.train.torch_threads))
+        runs = group.sweep("velocity", lambda d: velocity_sweep(d, vc, threads))
         base = group.base_policy_dir()  # the unretrained policy, the reference row
-        reference = {"base": velocity_sweep(base, vc, int(cfg.train.torch_threads))} if base else None
+        reference = {"base": velocity_sweep(base, vc, threads)} if base else None
         result = velocity_result(vc, runs, list(group.variants), list(group.seeds), group.headline(), cfg.stats,
                                  reference)
-        result["run_set"] = run_set.record(group)
-        out = run_set.eval_dir(group)
         result["figure"] = str(plot_velocity_curves(runs, out / "velocity.png", float(vc.max_fall_rate)))
-        write_json(out / "velocity.json", result)
-        for line in summary_lines(result, list(group.variants)):
-            print(line if len(run_set.groups) == 1 else f"{line} [design mass {group.design_mass:g} kg]")
-        results[group.design_mass] = result
-    run_set.write_index()
-    return run_set.result(results)
+        return result, summary_lines(result, list(group.variants))
+
+    return run_set.evaluate("velocity", evaluate)
 
 
 @stage_main

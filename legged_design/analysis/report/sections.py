@@ -176,6 +176,28 @@ def _headline_note(doc: ReportDoc, result: dict[str, Any]) -> None:
         doc.p(f"Headline comparison (the figures above) against {head['variant']}: {head.get('basis', '')}.")
 
 
+@report_section("eval", "headline_table.json", order=39,
+                heading=(2, "The headline comparison: PEA against every no-spring policy"),
+                missing=("headline table", "make headline-table"))
+def headline_comparison(ctx: SectionContext) -> None:
+    """The ``headline-table`` stage: the four headline metrics, PEA against each comparator, in one table."""
+    table, doc = ctx.data, ctx.doc
+    robots = table["robots_per_cell"]
+    seeds = table.get("seeds") or []
+    doc.p(f"{len(seeds)} seeds per variant ({seeds}), {robots['payload']} robots per payload cell and "
+          f"{robots['velocity']} per velocity command; design mass +{table['design_mass']:g} kg. Per metric PEA "
+          "minus each comparator seed by seed (the base policy, one policy, against each PEA seed): Student-t and "
+          "paired bootstrap 95 % intervals, the probability of improvement and PEA ahead / tied / behind. The "
+          f"strongest no-spring variant, chosen on the selection episodes: {table['strongest_no_spring']}.")
+    rows = [[f"{r['metric']} [{r['unit']}]", r["versus"] + (" (strongest)" if r["strongest"] else ""),
+             r["pea"]["mean"], r["other"]["mean"], r["difference"], _interval(r["t_ci95"]),
+             _interval(r["bootstrap_ci95"]), r["probability_of_improvement"],
+             f"{r['wins']} / {r['ties']} / {r['losses']}"] for r in table["rows"]]
+    doc.table(["metric", "against", "PEA", "it", "PEA − it", "Student t 95 %", "bootstrap 95 %", "P(PEA > it)",
+               "ahead / tied / behind"], rows)
+    doc.p(table["statement"])
+
+
 @report_section("eval", "velocity.json", order=40, heading=(2, "4. Maximum forward velocity, PEA vs baseline"),
                 missing=("velocity protocol", "make velocity"))
 def max_velocity(ctx: SectionContext) -> None:
