@@ -95,7 +95,7 @@ def headline_table(payload: Mapping[str, Any], velocity: Mapping[str, Any], resa
     design_mass = float(payload["design_mass"])
     capacities = metrics["capacity_kg"]["per_variant"].get(PEA, [])
     carried = sum(c >= design_mass - 1e-9 for c in capacities)
-    record = (payload.get("run_set") or {})
+    record = payload.get("run_set") or {}
     return {"design_mass": design_mass, "seeds": record.get("seeds"), "strongest_no_spring": strongest,
             "robots_per_cell": {"payload": int(payload["protocol"]["num_envs"]),
                                 "velocity": int(velocity["protocol"]["num_envs"])},
