@@ -5,7 +5,8 @@
 # requirement installed first) and TORCH_INDEX (the index it comes from; empty: pip's configured index, which on
 # PyPI serves a CUDA build for Linux: https://download.pytorch.org/whl/cpu gives the CPU wheel, .../whl/cu128 a
 # CUDA 12.8 build). compare-optimizers also takes METHODS, SEEDS and BUDGET; headline takes HEADLINE_SEEDS and HEADLINE_VARIANTS;
-# gpu-check takes DEVICE (cuda:0; cpu: the shrunk check the tests run).
+# gpu-check takes DEVICE (cuda:0; cpu: the shrunk check the tests run); long takes LONG_NAME, BASE, LONG_ITERATIONS,
+# LONG_SEEDS, LONG_VARIANTS and LONG_EVERY.
 PYTHON ?= python3
 VENV ?= .venv
 TORCH ?= torch==2.13.0
@@ -21,17 +22,26 @@ BUDGET ?= 40
 HEADLINE_SEEDS ?= [0,1,2,3,4]
 HEADLINE_VARIANTS ?= [pea,baseline,baseline_levels]
 DEVICE ?= cuda:0
+LONG_NAME ?= long
+BASE ?= runs/$(NAME)
+LONG_ITERATIONS ?= 1000
+LONG_SEEDS ?= [0,1,2]
+LONG_VARIANTS ?= [pea,baseline,baseline_levels]
+LONG_EVERY ?= 100
 GPU_CHECK_CPU := --device cpu --num-envs 32 --env-seconds 0.5 --iterations 1 --warmup 1 --paper-iterations 2 \
   --paper-override env.num_envs=32 train.num_steps_per_env=8
 TEST_WORKERS ?= 2
 PY := $(VENV)/bin/python
 RUN := $(PY) -m legged_design.stages
 OVR := name=$(NAME) preset=$(PRESET) sim.backend=$(SIM) $(ARGS)
+LONG := name=$(LONG_NAME) preset=$(PRESET) sim.backend=$(SIM) retrain.base_run=$(abspath $(BASE)) \
+  retrain.max_iterations=$(LONG_ITERATIONS) "retrain.seeds=$(LONG_SEEDS)" "retrain.variants=$(LONG_VARIANTS)" \
+  budget.every=$(LONG_EVERY) $(ARGS)
 HEADLINE := "retrain.seeds=$(HEADLINE_SEEDS)" "retrain.variants=$(HEADLINE_VARIANTS)" velocity.num_envs=50 \
   payload.num_envs=50 cot.num_envs=50
 
 .PHONY: help install test test-all test-slow lint bench bench-env bench-train gpu-check bench-objective compare-rewards train train-conditioned conditioned-map play eval-walk tensorboard \
-        rollout optimize compare-optimizers bo-recovery retrain velocity cot payload headline-table budget statics closed-loop codesign-loop codesign report report-check pipeline headline clean-runs
+        rollout optimize compare-optimizers bo-recovery retrain velocity cot payload headline-table budget statics closed-loop codesign-loop codesign report report-check pipeline headline long clean-runs
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-20s %s\n", $$1, $$2}'
@@ -150,6 +160,10 @@ headline: $(PY)  ## after pipeline: velocity, COT, payload and the headline tabl
 	$(RUN).payload $(OVR) $(HEADLINE)
 	$(RUN).headline_table $(OVR) $(HEADLINE)
 	$(RUN).report $(OVR) $(HEADLINE)
+
+long: $(PY)  ## after pipeline: LONG_VARIANTS x LONG_SEEDS retrained for LONG_ITERATIONS from BASE's policy and design (resumable), then the budget curves -> runs/$(LONG_NAME)/eval/budget.{json,png}
+	$(RUN).retrain $(LONG)
+	$(RUN).budget $(LONG)
 
 clean-runs:  ## delete all outputs under runs/
 	rm -rf runs

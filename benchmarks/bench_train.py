@@ -11,7 +11,10 @@ times of each iteration. Then it times the raw batched physics of the same batch
 - ``learner_share``: learning time / iteration time;
 - ``raw_physics_steps_per_s`` and ``raw_limit_env_steps_per_s`` (raw / substeps per policy step): the most env
   steps per second the physics alone allows;
-- ``iteration_over_raw``: iteration env steps/s over that limit (1.0: training costs nothing beyond physics).
+- ``iteration_over_raw``: iteration env steps/s over that limit (1.0: training costs nothing beyond physics);
+- with ``--profile K``: ``profile``, K more iterations under :mod:`cProfile` (after the timed ones, which stay
+  unprofiled), their collection and learning each split into physics, network forward, backward and other
+  (:mod:`legged_design.sim.time_shares`), with the functions that took longest.
 
 Rows are appended to ``runs/bench/train.json`` with ``--label`` (e.g. before / after a change), the commit and the
 torch thread count, so that a before / after pair sits in one file. Figures are medians over the timed
@@ -40,6 +43,7 @@ from legged_design.rl import runner_config, runner_device
 from legged_design.runtime import seed_everything, set_torch_threads
 from legged_design.sim import BACKENDS
 from legged_design.sim.throughput import raw_physics_rate
+from legged_design.sim.time_shares import PhaseProfiler
 from legged_design.sim.warp_sim import warp_available
 
 
@@ -51,8 +55,22 @@ def _commit() -> str:
         return "unknown"
 
 
+def profile_iterations(runner: OnPolicyRunner, iterations: int) -> dict[str, Any]:
+    """Where ``iterations`` more PPO iterations of ``runner`` spend their time, collection and learning apart."""
+    profiler = PhaseProfiler()
+    update = runner.alg.update
+    runner.alg.update = profiler.wrap(update)  # type: ignore[method-assign]
+    try:
+        profiler.start()
+        runner.learn(num_learning_iterations=iterations, init_at_random_ep_len=False)
+    finally:
+        profiler.stop()
+        runner.alg.update = update  # type: ignore[method-assign]
+    return {"iterations": iterations, **profiler.shares()}
+
+
 def bench(num_envs: int, backend: str, device: str, iterations: int, warmup: int, raw_seconds: float,
-          overrides: list[str]) -> dict[str, Any]:
+          overrides: list[str], profile: int = 0) -> dict[str, Any]:
     with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", overrides=[f"env.num_envs={num_envs}", f"sim.backend={backend}",
                                            f"sim.device={device}", *overrides])
@@ -75,6 +93,7 @@ def bench(num_envs: int, backend: str, device: str, iterations: int, warmup: int
     collect = statistics.median(c for c, _ in timed)
     learn = statistics.median(u for _, u in timed)
     steps = num_envs * int(cfg.train.num_steps_per_env)
+    profiled = profile_iterations(runner, profile) if profile > 0 else None
     raw = raw_physics_rate(env.sim, env.decimation, raw_seconds)
     limit = raw / env.decimation
     return {
@@ -86,6 +105,7 @@ def bench(num_envs: int, backend: str, device: str, iterations: int, warmup: int
         "learner_share": learn / (collect + learn), "raw_physics_steps_per_s": raw,
         "raw_limit_env_steps_per_s": limit, "collection_over_raw": steps / collect / limit,
         "iteration_over_raw": steps / (collect + learn) / limit,
+        **({"profile": profiled} if profiled is not None else {}),
     }
 
 
@@ -99,6 +119,8 @@ def main() -> None:
     parser.add_argument("--raw-seconds", type=float, default=5.0, help="timing window of the raw physics")
     parser.add_argument("--label", default="", help="names the rows (e.g. before, after)")
     parser.add_argument("--override", nargs="*", default=[], help="extra Hydra overrides, e.g. train.torch_threads=1")
+    parser.add_argument("--profile", type=int, default=0, metavar="K",
+                        help="profile K more iterations after the timed ones (0: none)")
     parser.add_argument("--out", type=Path, default=Path("runs/bench/train.json"))
     args = parser.parse_args()
     backends = list(args.backend)
@@ -109,7 +131,7 @@ def main() -> None:
     for b in backends:
         for n in args.num_envs:
             row = bench(n, b, args.device if b == "warp" else "cpu", args.iterations, args.warmup, args.raw_seconds,
-                        list(args.override))
+                        list(args.override), args.profile)
             rows.append({"label": args.label, "commit": _commit(), "overrides": list(args.override), **row})
     kept = json.loads(args.out.read_text()) if args.out.is_file() else []
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -122,6 +144,22 @@ def main() -> None:
               f"{r['iteration_env_steps_per_s']:>9.0f} {r['learner_share']:>8.2f} "
               f"{r['raw_limit_env_steps_per_s']:>11.0f} {r['iteration_over_raw']:>8.2f}")
     print(f"env steps per second (raw limit: raw physics steps / substeps); appended to {args.out}")
+    for r in rows:
+        if "profile" in r:
+            print_profile(r)
+
+
+def print_profile(row: dict[str, Any]) -> None:
+    """The profiled iterations of a row: seconds and shares per category, then the longest functions."""
+    p = row["profile"]
+    print(f"profile of {p['iterations']} more iterations ({row['backend']}, {row['num_envs']} robots; "
+          "cProfile adds its own overhead to Python-heavy code):")
+    for phase in ("collection", "learning"):
+        part = p[phase]
+        cats = ", ".join(f"{c} {s:.3f} s ({part['shares'][c]:.0%})" for c, s in part["seconds"].items())
+        print(f"  {phase}: {part['total_s']:.3f} s = {cats}")
+        for e in part["top"]:
+            print(f"      {e['seconds']:8.3f} s  {e['category']:<8} {e['function'][:100]}")
 
 
 if __name__ == "__main__":
