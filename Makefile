@@ -161,9 +161,10 @@ headline: $(PY)  ## after pipeline: velocity, COT, payload and the headline tabl
 	$(RUN).headline_table $(OVR) $(HEADLINE)
 	$(RUN).report $(OVR) $(HEADLINE)
 
-long: $(PY)  ## after pipeline: LONG_VARIANTS x LONG_SEEDS retrained for LONG_ITERATIONS from BASE's policy and design (resumable), then the budget curves -> runs/$(LONG_NAME)/eval/budget.{json,png}
+long: $(PY)  ## after pipeline: LONG_VARIANTS x LONG_SEEDS retrained for LONG_ITERATIONS from BASE's policy and design (resumable), then the budget curves and their report -> runs/$(LONG_NAME)/eval/budget.{json,png}
 	$(RUN).retrain $(LONG)
 	$(RUN).budget $(LONG)
+	$(RUN).report $(LONG)
 
 clean-runs:  ## delete all outputs under runs/
 	rm -rf runs
