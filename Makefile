@@ -89,7 +89,7 @@ train: $(PY)  ## stage 1: train a policy -> runs/$(NAME)/train/
 train-conditioned: $(PY)  ## one policy over the whole spring design box (design in its input) -> runs/$(NAME)/conditioned/
 	$(RUN).train_conditioned $(OVR)
 
-conditioned-map: $(PY)  ## the design-conditioned policy's falls, tracking and J over each group's (K, q0) -> runs/$(NAME)/eval/conditioned_map.json
+conditioned-map: $(PY)  ## the design-conditioned policy's falls, tracking and J over each group's (K, q0) -> runs/$(NAME)/eval/conditioned_map_mass_<m>.json
 	$(RUN).conditioned_map $(OVR)
 
 play: $(PY)  ## evaluate a trained policy, write a video, export ONNX + TorchScript
