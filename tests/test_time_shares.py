@@ -13,6 +13,8 @@ def test_labels_fall_into_their_categories() -> None:
     assert category_of("{method 'run_backward' of 'torch._C._EngineBase' objects}") == "backward"
     assert category_of("{built-in method torch._C._nn.linear}") == "network"
     assert category_of("{built-in method torch._C._nn.elu}") == "network"
+    assert category_of("/v/site-packages/warp/context.py:1500(capture_launch)") == "physics"
+    assert category_of("/x/legged_design/sim/warp_sim.py:90(step)") == "other"
     assert category_of("/x/legged_design/rewards/manager.py:61(compute)") == "other"
     assert function_label(("~", 0, "{built-in method torch.cat}")) == "{built-in method torch.cat}"
     assert function_label(("/a/b.py", 3, "f")) == "/a/b.py:3(f)"

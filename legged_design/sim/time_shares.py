@@ -4,14 +4,15 @@
 and environment steps) and the learning (returns and the PPO update) in separate profiles. :func:`time_shares`
 sums a profile's own times (``tottime``: a function's time less its callees') into
 
-- ``physics``: the batched simulator's calls (``mujoco._batch``, warp launches and graph replays);
+- ``physics``: the batched simulator's calls (``mujoco._batch``; on warp, every function of ``warp`` and
+  ``mujoco_warp``: launches and graph replays);
 - ``network``: the forward arithmetic of the networks (linear layers and activations);
 - ``backward``: autograd's backward pass;
 - ``other``: everything else (the environment's torch and numpy code, rollout storage, the optimiser, Python).
 
 so that the benchmark can say whether an iteration is bound by arithmetic that learning needs or by overhead that a
 same-learning change could remove. The categories match function labels as :mod:`pstats` writes them
-(``{built-in method torch._C._nn.linear}``).
+(``<built-in method torch._C._nn.linear>`` on Python 3.11, a file path and line for Python code).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from typing import Any
 
 #: Substrings of a profiled function's label, per category (the first that matches wins).
 CATEGORIES: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("physics", ("mujoco._batch", "warp.context", "capture_launch", "wp.launch")),
+    ("physics", ("mujoco._batch", "/warp/", "/mujoco_warp/")),
     ("backward", ("run_backward",)),
     ("network", ("torch._C._nn.linear", "torch._C._nn.elu", "torch.relu", "torch.tanh", "torch.selu",
                  "torch._C._nn.silu", "torch._C._nn.gelu", "torch._C._nn.leaky_relu")),
