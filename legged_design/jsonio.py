@@ -1,4 +1,5 @@
-"""JSON output shared by every module: numpy, torch, paths and OmegaConf containers, written atomically."""
+"""Result files shared by every module, written atomically: JSON (numpy, torch, paths and OmegaConf containers)
+and text (tables, pages)."""
 
 from __future__ import annotations
 
@@ -26,11 +27,17 @@ def to_builtin(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
-def write_json(path: str | Path, data: Any, **dump_kwargs: Any) -> Path:
-    """Write JSON atomically (a killed stage never leaves a half-written result)."""
+def write_text(path: str | Path, text: str) -> Path:
+    """Write text atomically: into ``<name>.tmp`` beside it, then renamed over ``path``, so a killed stage leaves
+    either the old file or the new one, never half of one."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=to_builtin, **dump_kwargs) + "\n")
+    tmp.write_text(text)
     tmp.replace(path)
     return path
+
+
+def write_json(path: str | Path, data: Any, **dump_kwargs: Any) -> Path:
+    """Write JSON atomically (:func:`write_text`); data that does not serialise leaves the old file as it was."""
+    return write_text(path, json.dumps(data, indent=2, default=to_builtin, **dump_kwargs) + "\n")

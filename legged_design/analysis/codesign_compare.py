@@ -39,6 +39,7 @@ from legged_design.config.schema import evaluation_protocol, recording_torque_li
 from legged_design.design.params import theta_to_dict
 from legged_design.envs.springs import read_theta_file
 from legged_design.errors import InputError
+from legged_design.jsonio import write_json
 from legged_design.paths import RunPaths
 from legged_design.recipes import design_fine_tune_config
 from legged_design.rl import resolve_checkpoint
@@ -264,7 +265,7 @@ def prediction_quality(cfg: DictConfig, mass: float, count: int, seed: int, out_
                 continue
             design_file = out_root / "prediction" / f"design_{i}.json"
             theta = np.asarray(rec["theta"], dtype=np.float64)
-            design_file.write_text(json.dumps(theta_to_dict(theta), indent=2))
+            write_json(design_file, theta_to_dict(theta))
             d = fine_tune(cfg, design_file, seed, f"codesign/prediction/design_{i}")
             part = kept_measurement(d, theta, protocol, lambda d=d, theta=theta: closed_loop_j(cfg, d, theta, mass))
         rows.append({"history_index": i, "theta": theta.tolist(), "conditioned_J": float(rec["cost"]),

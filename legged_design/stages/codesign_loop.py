@@ -13,7 +13,6 @@ and ``codesign_loop/theta.json``.
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 from omegaconf import DictConfig
@@ -49,8 +48,8 @@ def run_codesign_loop(cfg: DictConfig) -> dict[str, Any]:
     out = {"design_mass": mass, "tolerance": float(cc.tolerance), "converged": converged, "rounds": loop["rounds"],
            "theta": theta.tolist(), "design": theta_to_dict(theta), "policy": str(loop["policy"])}
     root = paths.codesign_loop
-    (root / "theta.json").write_text(json.dumps({**theta_to_dict(theta), "added_mass": mass,
-                                                 "rounds": len(loop["rounds"]) - 1, "converged": converged}, indent=2))
+    write_json(root / "theta.json", {**theta_to_dict(theta), "added_mass": mass,
+                                     "rounds": len(loop["rounds"]) - 1, "converged": converged})
     write_json(root / "loop.json", out)
     return out
 

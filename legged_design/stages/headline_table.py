@@ -18,6 +18,7 @@ from omegaconf import DictConfig
 from legged_design.analysis.headline_table import headline_table, markdown
 from legged_design.analysis.run_set import RunGroup, gather_run_set
 from legged_design.errors import InputError
+from legged_design.jsonio import write_text
 from legged_design.stages.common import stage_main
 
 
@@ -41,7 +42,7 @@ def tabulate_headline(cfg: DictConfig) -> dict[str, Any]:
         table = headline_table(_read(out / "payload.json", "payload"), _read(out / "velocity.json", "velocity"),
                                resamples, seed)
         text = markdown(table)
-        (out / "headline_table.md").write_text(text)
+        write_text(out / "headline_table.md", text)
         return table, text.rstrip("\n").splitlines()
 
     return run_set.evaluate("headline_table", evaluate)

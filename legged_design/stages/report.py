@@ -18,6 +18,7 @@ from omegaconf import DictConfig
 
 from legged_design.analysis.report import ReportDoc, render_report
 from legged_design.analysis.report.run_set import run_set_note
+from legged_design.jsonio import write_text
 from legged_design.paths import RunPaths
 from legged_design.stages.common import stage_main
 
@@ -36,8 +37,8 @@ def build_report(cfg: DictConfig) -> Path:
           f"{cfg.train.max_iterations} training iterations; "
           f"policy at {1 / (cfg.env.sim_dt * cfg.env.decimation):.0f} Hz.")
     render_report(doc, paths)
-    (out / "index.html").write_text(doc.page(f"legged_design {cfg.name}"))
-    (out / "report.md").write_text(doc.markdown())
+    write_text(out / "index.html", doc.page(f"legged_design {cfg.name}"))
+    write_text(out / "report.md", doc.markdown())
     print(f"[report] {out / 'index.html'}")
     return out / "index.html"
 
