@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from legged_design.analysis.codesign_compare import claimed, kept_measurement, prediction_picks, versus_replay
-from legged_design.analysis.stats import seed_summary
+from legged_design.analysis.stats import difference_text, seed_summary
 from legged_design.errors import InputError
 from legged_design.stages.codesign import compare_methods
 from legged_design.stages.optimize import run_optimize
@@ -101,9 +101,43 @@ def test_compare_fine_tunes_each_design_on_held_out_seeds(make_cfg, capsys):
         saved = json.loads((Path(cfg.run_dir) / "codesign" / name / "config.yaml").parent.joinpath(
             "summary.json").read_text())
         assert saved["iterations"] >= 1
-    assert set(replay["max_velocity"]) == {"0.0", "2.0"}
+    assert set(replay["max_velocity"]) == {"0.0", "2.0"} == set(replay["max_velocity_falls_only"])
+    for seed in replay["per_seed"].values():  # the task's figures, with the falls-only ones beside them
+        assert set(seed["max_velocity_censored"]["2.0"]) == {"by_v_max", "by_curriculum"}
+        assert seed["max_velocity_falls_only"]["0.0"] >= 0.0
+        falls = seed["payload_capacity_falls_only_kg"]
+        assert falls is None or seed["payload_capacity_kg"] is None or falls >= seed["payload_capacity_kg"]
+    assert replay["payload_capacity_falls_only_kg"]["seeds"] + \
+        replay["payload_capacity_falls_only_kg"]["failed_at_0kg"] == 2
     assert result["figure"].endswith("compare.png") and Path(result["figure"]).is_file()
     capsys.readouterr()
     again = compare_methods(make_cfg(*base, "codesign.methods=[replay]"))  # a rerun measures nothing again
     assert capsys.readouterr().out.count("reusing codesign_eval.json") == 2
     assert again["methods"]["replay"]["closed_loop_J"] == replay["closed_loop_J"]
+
+
+def _measured(name: str, capacity: dict[int, float | None], v_max: dict[int, float]) -> dict:
+    """A method's per-seed measurements with a fixed J, a capacity (None: fails at 0 kg) and v_max at +3 kg."""
+    return {"closed_loop_J": seed_summary([10.0] * len(capacity)),
+            "per_seed": {f"{name}_s{s}": {"closed_loop": {"cost": 10.0, "cost_walking": 9.0},
+                                          "payload_capacity_kg": c, "payload_capacity_falls_only_kg": 3.0,
+                                          "max_velocity": {"0.0": 1.0, "3.0": v_max[s]}}
+                         for s, c in capacity.items()}}
+
+
+def test_capacity_and_velocity_pair_with_replay_seed_by_seed_a_failure_at_0kg_counting_as_0kg():
+    replay = _measured("replay", {100: 0.5, 101: 0.5, 102: 0.5}, {100: 0.4, 101: 0.4, 102: 0.4})
+    method = _measured("codesign_loop", {102: 2.0, 100: 1.0, 101: None}, {100: 0.6, 101: 0.2, 102: 0.4})
+    v = versus_replay(method, replay, [100, 101, 102])
+    cap = v["capacity_minus_replay_kg"]
+    assert cap["per_seed"] == pytest.approx([0.5, -0.5, 1.5])  # seed 101 fails at 0 kg: 0 - 0.5, not left out
+    assert (cap["wins"], cap["ties"], cap["losses"]) == (2, 0, 1) and cap["mean"] == pytest.approx(0.5)
+    assert cap["probability_of_improvement"] == pytest.approx(6 / 9)  # 1.0 and 2.0 beat each 0.5; 0 beats none
+    lo, hi = cap["bootstrap_ci95"]["difference_ci95"]
+    assert -0.5 <= lo <= 0.5 <= hi <= 1.5  # resampled means of the three differences
+    assert v["capacity_falls_only_minus_replay_kg"]["per_seed"] == [0.0, 0.0, 0.0]
+    fast = v["max_velocity_minus_replay"]
+    assert set(fast) == {"0.0", "3.0"} and fast["0.0"]["ties"] == 3
+    assert fast["3.0"]["per_seed"] == pytest.approx([0.2, -0.2, 0.0]) and fast["3.0"]["wins"] == 1
+    text = difference_text(cap)
+    assert text.startswith("+0.500, t 95 % CI [") and "2/0/1 wins/ties/losses of 3 seeds" in text

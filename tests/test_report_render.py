@@ -174,12 +174,21 @@ def test_the_velocity_and_codesign_sections_show_their_files(tmp_path):
         "methods": {"replay": {"closed_loop_J": {"mean": 2.0, "ci95": 0.5, "seeds": 2},
                                "payload_capacity_kg": {"mean": 1.0, "ci95": 0.25}, "evaluations": 20, "wall_s": 9.0},
                     "closed_loop": {"closed_loop_J": {"mean": 1.5, "ci95": 0.5, "seeds": 2},
-                                    "payload_capacity_kg": {"mean": 1.25, "ci95": 0.25}, "evaluations": 20,
-                                    "wall_s": 90.0, "versus_replay": {"J_ratio_paired": {"ratio": 0.75}}}}}))
+                                    "payload_capacity_kg": {"mean": 1.25, "ci95": 0.25},
+                                    "payload_capacity_falls_only_kg": {"mean": 2.5},
+                                    "max_velocity": {"0.0": {"mean": 1.2}, "1.5": {"mean": 0.5}},
+                                    "evaluations": 20, "wall_s": 90.0,
+                                    "versus_replay": {"J_ratio_paired": {"ratio": 0.75},
+                                                      "capacity_minus_replay_kg": {
+                                                          "mean": 0.25, "ci95": [-0.5, 1.0], "pairs": 2, "wins": 1,
+                                                          "ties": 1, "losses": 0, "probability_of_improvement": 0.75,
+                                                          "bootstrap_ci95": {"difference_ci95": [0.0, 0.5]}}}}}}))
     text = _render(run)
     assert "## 7. Method comparison (co-design)" in text and "+1.5 kg on the held-out seeds [100, 101]" in text
-    assert "| replay | 2 | 0.5 | 2 | 1 | 0.25 | – | 20 | 9 |" in text
-    assert "| closed_loop | 1.5 | 0.5 | 2 | 1.25 | 0.25 | 0.75 | 20 | 90 |" in text
+    assert "| replay | 2 | 0.5 | 2 | 1 | 0.25 | – |  | – | 20 | 9 |" in text
+    assert "| closed_loop | 1.5 | 0.5 | 2 | 1.25 | 0.25 | 2.5 | +0 kg 1.20; +1.5 kg 0.50 | 0.75 | 20 | 90 |" in text
+    assert ("closed_loop − replay, capacity (task) [kg]: +0.250, t 95 % CI [-0.500, +1.000], bootstrap [+0.000, "
+            "+0.500], 1/1/0 wins/ties/losses of 2 seeds, P(better) 0.75.") in text
 
 
 def test_the_sections_show_the_task_and_falls_only_figures_and_pea_against_each_no_spring_variant(tmp_path):

@@ -29,12 +29,18 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from legged_design.analysis.closed_loop import closed_loop_check, load_train_config
-from legged_design.analysis.payload import policy_payload
-from legged_design.analysis.stats import paired_log_ratio, seed_summary
+from legged_design.analysis.payload import capacity_summary, policy_payload
+from legged_design.analysis.stats import (
+    difference_text,
+    paired_difference,
+    paired_log_ratio,
+    pea_statistics,
+    seed_summary,
+)
 from legged_design.analysis.sweep_cache import cached_sweep
 from legged_design.analysis.velocity import velocity_sweep
 from legged_design.config.design import ObjectiveConfig
-from legged_design.config.evaluation import CODESIGN_METHODS
+from legged_design.config.evaluation import CODESIGN_METHODS, StatsConfig
 from legged_design.config.schema import evaluation_protocol, recording_torque_limit
 from legged_design.design.params import theta_to_dict
 from legged_design.envs.springs import read_theta_file
@@ -175,10 +181,16 @@ def measure_fine_tuned(cfg: DictConfig, run_dir: Path, theta: np.ndarray, mass: 
     policy walking with design ``theta``; not cached (:func:`kept_measurement` keeps it)."""
     threads = int(cfg.train.torch_threads)
     closed_loop = closed_loop_j(cfg, run_dir, theta, mass)
-    capacity = policy_payload(run_dir, evaluation_protocol(cfg, "payload"), threads)["capacity_kg"]
-    velocity = velocity_sweep(run_dir, comparison_velocity(cfg, mass), threads)
-    return {"closed_loop": closed_loop, "payload_capacity_kg": capacity,
-            "max_velocity": {k: v["max_velocity"] for k, v in velocity["masses"].items()}}
+    payload = policy_payload(run_dir, evaluation_protocol(cfg, "payload"), threads)
+    by_mass = velocity_sweep(run_dir, comparison_velocity(cfg, mass), threads)["masses"]
+    return {"closed_loop": closed_loop,
+            # capacity and maximum velocity by the task definition, and by falls alone beside them
+            "payload_capacity_kg": payload["capacity_kg"],
+            "payload_capacity_falls_only_kg": payload["capacity_falls_only_kg"],
+            "max_velocity": {k: v["max_velocity"] for k, v in by_mass.items()},
+            "max_velocity_falls_only": {k: v["max_velocity_falls_only"] for k, v in by_mass.items()},
+            "max_velocity_censored": {k: {"by_v_max": v["censored_by_v_max"],
+                                          "by_curriculum": v["censored_by_curriculum"]} for k, v in by_mass.items()}}
 
 
 def measure_method(cfg: DictConfig, method: str, design_file: Path, mass: float,
@@ -212,27 +224,50 @@ def method_summary(paths: RunPaths, method: str, design_file: Path,
         "fall_rate": seed_summary([s["closed_loop"]["fall_rate"] for s in seeds.values()]),
         # J without its fall penalty: what the springs change in the robots that walk
         "walking_J": seed_summary([s["closed_loop"]["cost_walking"] for s in seeds.values()]),
-        "payload_capacity_kg": seed_summary([s["payload_capacity_kg"] for s in seeds.values()]),
+        # a seed failing already at 0 kg (None): left out of the mean, counted as 0 kg in mean_failed_as_0
+        "payload_capacity_kg": capacity_summary([s["payload_capacity_kg"] for s in seeds.values()]),
+        "payload_capacity_falls_only_kg": capacity_summary([s.get("payload_capacity_falls_only_kg")
+                                                            for s in seeds.values()]),
         "max_velocity": {m: seed_summary([s["max_velocity"][m] for s in seeds.values()])
                          for m in first["max_velocity"]},
+        "max_velocity_falls_only": {m: seed_summary([s.get("max_velocity_falls_only", {}).get(m)
+                                                     for s in seeds.values()]) for m in first["max_velocity"]},
         "per_seed": seeds,
     }
 
 
-def versus_replay(method: dict[str, Any], replay: dict[str, Any], seeds: list[int]) -> dict[str, Any]:
+def versus_replay(method: dict[str, Any], replay: dict[str, Any], seeds: list[int],
+                  stats: Any = None) -> dict[str, Any]:
     """A method's fine-tuned J against the replay design's, seed by seed (the same held-out seed trains both), and
-    whether it meets the goal: a mean J at least 10 % below the replay design's with the two 95 % intervals apart."""
-    def by_seed(m: dict[str, Any], key: str) -> list[float | None]:
-        js = {name.rsplit("_s", 1)[1]: v["closed_loop"].get(key) for name, v in m["per_seed"].items()}
-        return [js.get(str(s)) for s in seeds]
+    whether it meets the goal: a mean J at least 10 % below the replay design's with the two 95 % intervals apart.
+
+    Beside it, the payload capacity (task and falls only; a seed failing at 0 kg counted as 0 kg) and the maximum
+    velocity at each mass as paired differences method − replay, each with its paired bootstrap interval and the
+    probability that the method is better on a random pair of seeds (``stats``: :class:`StatsConfig`)."""
+    stats = StatsConfig() if stats is None else stats
+
+    def by_seed(m: dict[str, Any], value: Callable[[dict[str, Any]], float | None]) -> list[float | None]:
+        by_name = {name.rsplit("_s", 1)[1]: value(v) for name, v in m["per_seed"].items()}
+        return [by_name.get(str(s)) for s in seeds]
+
+    def difference(value: Callable[[dict[str, Any]], float | None]) -> dict[str, Any]:
+        t, c = by_seed(method, value), by_seed(replay, value)
+        return {**paired_difference(t, c),
+                **pea_statistics(t, c, int(stats.bootstrap_resamples), int(stats.bootstrap_seed))}
 
     j, r = method["closed_loop_J"], replay["closed_loop_J"]
     apart = bool(np.isfinite(j["ci95"]) and np.isfinite(r["ci95"]) and j["mean"] + j["ci95"] < r["mean"] - r["ci95"])
-    return {"J_ratio_paired": paired_log_ratio(by_seed(method, "cost"), by_seed(replay, "cost")),
+    masses = next(iter(method["per_seed"].values())).get("max_velocity", {}) if method["per_seed"] else {}
+    return {"J_ratio_paired": paired_log_ratio(by_seed(method, lambda v: v["closed_loop"].get("cost")),
+                                               by_seed(replay, lambda v: v["closed_loop"].get("cost"))),
             # the same without the fall penalty: the springs' effect on the robots that walk
-            "walking_J_ratio_paired": paired_log_ratio(by_seed(method, "cost_walking"),
-                                                       by_seed(replay, "cost_walking")),
-            "ten_percent_below_with_cis_apart": bool(j["mean"] <= 0.9 * r["mean"] and apart)}
+            "walking_J_ratio_paired": paired_log_ratio(by_seed(method, lambda v: v["closed_loop"].get("cost_walking")),
+                                                       by_seed(replay, lambda v: v["closed_loop"].get("cost_walking"))),
+            "ten_percent_below_with_cis_apart": bool(j["mean"] <= 0.9 * r["mean"] and apart),
+            "capacity_minus_replay_kg": difference(lambda v: v.get("payload_capacity_kg")),
+            "capacity_falls_only_minus_replay_kg": difference(lambda v: v.get("payload_capacity_falls_only_kg")),
+            "max_velocity_minus_replay": {m: difference(lambda v, m=m: v.get("max_velocity", {}).get(m))
+                                          for m in masses}}
 
 
 def prediction_picks(costs: list[float], count: int) -> list[int]:
@@ -290,6 +325,11 @@ def summary_lines(result: dict[str, Any]) -> list[str]:
             w = m["versus_replay"]["walking_J_ratio_paired"]
             lines.append(f"[codesign] {method} / replay walking J: {w['ratio']:.3f}, 95 % CI "
                          f"[{w['ratio_ci95'][0]:.3f}, {w['ratio_ci95'][1]:.3f}]")
+            differences = {"capacity (task) [kg]": m["versus_replay"]["capacity_minus_replay_kg"],
+                           **{f"v_max at +{float(k):g} kg [m/s]": d
+                              for k, d in m["versus_replay"]["max_velocity_minus_replay"].items()}}
+            for label, d in differences.items():
+                lines.append(f"[codesign] {method} - replay, {label}: {difference_text(d)}")
     pred = result.get("conditioned_policy_prediction")
     if pred:
         left = f" ({len(pred['pending'])} left to another run)" if pred["pending"] else ""
@@ -308,8 +348,11 @@ def plot_compare(result: dict[str, Any], path: Path) -> Path:
     panels: list[tuple[str, list[dict[str, Any]]]] = [
         ("closed-loop J after fine-tuning", [m["closed_loop_J"] for m in methods.values()]),
         ("walking J (no fall penalty)", [m["walking_J"] for m in methods.values()]),
-        ("payload capacity [kg]", [m["payload_capacity_kg"] for m in methods.values()]),
+        ("payload capacity, task [kg]", [m["payload_capacity_kg"] for m in methods.values()]),
     ]
+    if all("payload_capacity_falls_only_kg" in m for m in methods.values()):
+        panels.append(("payload capacity, falls only [kg]",
+                       [m["payload_capacity_falls_only_kg"] for m in methods.values()]))
     if methods:
         for mass in next(iter(methods.values()))["max_velocity"]:
             panels.append((f"max. velocity at +{float(mass):g} kg [m/s]",

@@ -163,3 +163,12 @@ def statistics_text(c: dict[str, Any], unit: str, other: str) -> str:
             pairs = "" if b["log_ratio_pairs"] == b["pairs"] else f" ({b['log_ratio_pairs']} pairs)"
             text += f"; ratio 95 % CI [{lo:.3f}, {hi:.3f}]{pairs}"
     return text
+
+
+def difference_text(d: dict[str, Any]) -> str:
+    """A paired difference (:func:`paired_difference` merged with :func:`pea_statistics`) in words: the mean with
+    its Student-t and bootstrap intervals, wins / ties / losses and the probability of improvement."""
+    b = d["bootstrap_ci95"]["difference_ci95"]
+    return (f"{d['mean']:+.3f}, t 95 % CI [{d['ci95'][0]:+.3f}, {d['ci95'][1]:+.3f}], bootstrap [{b[0]:+.3f}, "
+            f"{b[1]:+.3f}], {d['wins']}/{d['ties']}/{d['losses']} wins/ties/losses of {d['pairs']} seeds, "
+            f"P(better) {d['probability_of_improvement']:.2f}")

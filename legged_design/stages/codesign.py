@@ -61,7 +61,7 @@ def compare_methods(cfg: DictConfig) -> dict[str, Any]:
     if "replay" in methods:
         for method, m in methods.items():
             if method != "replay":
-                m["versus_replay"] = versus_replay(m, methods["replay"], [int(s) for s in cc.eval_seeds])
+                m["versus_replay"] = versus_replay(m, methods["replay"], [int(s) for s in cc.eval_seeds], cfg.stats)
     result: dict[str, Any] = {"design_mass": mass, "eval_seeds": list(cc.eval_seeds), "methods": methods}
     if int(cc.prediction_designs) > 0:
         result["conditioned_policy_prediction"] = prediction_quality(cfg, mass, int(cc.prediction_designs),

@@ -11,6 +11,7 @@ from typing import Any
 
 from legged_design.analysis.report.document import ReportDoc
 from legged_design.analysis.report.registry import SectionContext, report_section
+from legged_design.analysis.stats import difference_text
 from legged_design.rl import SELECTION_FILE
 
 PAPER_TABLE_NOTE = "Paper (Table I) reports k* = −K (negative) and q0* per joint group."
@@ -382,9 +383,18 @@ def codesign_comparison(ctx: SectionContext) -> None:
     rows = []
     for method, m in result["methods"].items():
         j, cap = m.get("closed_loop_J", {}), m.get("payload_capacity_kg", {})
+        falls = m.get("payload_capacity_falls_only_kg", {})
         ratio = m.get("versus_replay", {}).get("J_ratio_paired", {}).get("ratio")
+        v_max = "; ".join(f"+{float(k):g} kg {v['mean']:.2f}" for k, v in m.get("max_velocity", {}).items())
         rows.append([method, j.get("mean"), j.get("ci95"), j.get("seeds"), cap.get("mean"), cap.get("ci95"),
-                     ratio, m.get("evaluations"), m.get("wall_s")])
-    doc.table(["method", "closed-loop J", "± 95 %", "seeds", "payload [kg]", "± 95 %", "J / replay (paired)",
-               "evaluations", "BO wall [s]"], rows)
+                     falls.get("mean"), v_max, ratio, m.get("evaluations"), m.get("wall_s")])
+    doc.table(["method", "closed-loop J", "± 95 %", "seeds", "payload, task [kg]", "± 95 %",
+               "payload, falls only [kg]", "v_max (task) [m/s]", "J / replay (paired)", "evaluations",
+               "BO wall [s]"], rows)
+    for method, m in result["methods"].items():
+        for label, d in {"capacity (task) [kg]": m.get("versus_replay", {}).get("capacity_minus_replay_kg"),
+                         **{f"v_max at +{float(k):g} kg [m/s]": d for k, d in
+                            m.get("versus_replay", {}).get("max_velocity_minus_replay", {}).items()}}.items():
+            if d:
+                doc.p(f"{method} − replay, {label}: {difference_text(d)}.")
     doc.figure(ctx.files[0].parent / "compare.png", "Closed-loop J, payload and maximum velocity per method")
