@@ -29,7 +29,8 @@ def test_the_map_stage_runs_the_conditioned_policy_on_every_slice_design(make_cf
     from legged_design.stages.conditioned_map import evaluate_conditioned_map
     from legged_design.stages.train_conditioned import run_conditioned_training
 
-    cfg = make_cfg("design.closed_loop.duration_s=0.3", "design.closed_loop.settle_s=0.1", "retrain.design_mass=1.0")
+    cfg = make_cfg("design.closed_loop.duration_s=0.3", "design.closed_loop.settle_s=0.1", "retrain.design_mass=1.0",
+                   "codesign.conditioned_fine_tune=false")
     run_conditioned_training(cfg)
     result = evaluate_conditioned_map(cfg)["mass_1"]
     saved = json.loads((Path(cfg.run_dir) / "eval" / "conditioned_map_mass_1.json").read_text())

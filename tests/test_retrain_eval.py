@@ -267,7 +267,7 @@ def test_closed_loop_bo_on_the_design_conditioned_policy_resumes_without_lost_or
     cfg = make_cfg("design.closed_loop.enabled=true", "design.closed_loop.policy=conditioned", "design.added_mass=1.0",
                    "design.closed_loop.robots=2", "design.closed_loop.candidates=2",
                    "design.closed_loop.duration_s=0.3", "design.closed_loop.settle_s=0.1", "design.bo.budget=5",
-                   "design.bo.num_initial=4", "design.closed_loop.model=gp")
+                   "design.bo.num_initial=4", "design.closed_loop.model=gp", "codesign.conditioned_fine_tune=false")
     summary = run_conditioned_training(cfg)
     saved = OmegaConf.load(Path(cfg.run_dir) / "conditioned" / "config.yaml")
     assert summary["iterations"] >= 1 and saved.control.type == "S" and saved.env.design_rand.enabled

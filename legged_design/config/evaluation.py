@@ -232,9 +232,12 @@ class CodesignConfig:
     """Robots per design of that map."""
     map_masses: list[float] = mass_list([], min_length=0)
     """Added masses [kg] of that map (empty: ``retrain.design_mass``)."""
-    conditioned_fine_tune: bool = False
+    conditioned_fine_tune: bool = True
     """Start the design-conditioned policy from the trained policy (``train/``), its design input at zero weight,
-    with the retraining's payload recipe up to ``retrain.design_mass`` (``stages/train_conditioned.py``)."""
+    with the retraining's payload recipe up to ``retrain.design_mass`` (``stages/train_conditioned.py``);
+    ``false``: train it from scratch, with no added mass beyond the training stage's. From scratch it learns to
+    walk under random springs far less often and carries no load (docs/RESULTS.md, the design-conditioned
+    policy), so a closed-loop BO at the design mass on it measures falls only."""
     conditioned_iterations: int = count(0, lo=0)
     """PPO iterations of that fine-tune (0: ``train.max_iterations``)."""
 
