@@ -57,6 +57,14 @@ def test_falls_only_no_finite_mean_or_no_qualifying_command_gives_zero_and_no_bi
     assert best["max_velocity"] == 0.21 and best["censored_by_v_max"] is False
 
 
+def test_falls_only_a_policy_that_only_drifts_backwards_standing_has_a_forward_maximum_of_zero():
+    # only the zero command is survived, at a backward mean; the faster ones fall
+    curve = [row(0.0, -0.08, 0.0, 0.0), row(0.2, 0.15, 0.5), row(0.4, 0.3, 1.0)]
+    assert max_velocity_falls_only(curve, BOUND)["max_velocity"] == 0.0
+    # a survived forward command still counts above a backward drift
+    assert max_velocity_falls_only([row(0.0, -0.08, 0.0), row(0.2, 0.15, 0.0)], BOUND)["max_velocity"] == 0.15
+
+
 def walked(cmd: float, vx: float | None, fall: float = 0.0, vy_abs: float = 0.0, yaw_abs: float = 0.0,
            binding: float | None = None) -> dict:
     """A velocity-curve row: a task cell at forward command ``cmd``."""

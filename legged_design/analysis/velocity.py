@@ -64,7 +64,8 @@ def _qualifies(row: dict[str, Any], max_fall_rate: float) -> bool:
 def max_velocity_falls_only(curve: Sequence[dict[str, Any]], max_fall_rate: float) -> dict[str, Any]:
     """The falls-only maximum of one velocity curve (rows in increasing command order, each with ``fall_rate`` and
     ``vx_mean``), by the bound of falls alone: the highest mean v_x among commands where at most
-    ``max_fall_rate`` of the robots fell and the mean is finite (0 m/s when none qualifies), whatever the
+    ``max_fall_rate`` of the robots fell and the mean is finite (0 m/s when none qualifies, or when the highest
+    mean is a backward drift: a forward maximum is never below standing), whatever the
     commands between; ``censored_by_v_max``: the top command qualifies. ``envelope_binding_at_max``: the row's
     ``motor_envelope_binding_fraction`` at the maximum (None without a maximum)."""
     ok = [r for r in curve if _qualifies(r, max_fall_rate)]
@@ -72,7 +73,7 @@ def max_velocity_falls_only(curve: Sequence[dict[str, Any]], max_fall_rate: floa
     best = max(ok, key=lambda r: r["vx_mean"], default=None)
     return {
         # no command with few enough falls: the policy cannot walk reliably at this mass, 0 m/s
-        "max_velocity": best["vx_mean"] if best else 0.0,
+        "max_velocity": max(float(best["vx_mean"]), 0.0) if best else 0.0,
         "censored_by_v_max": censored,
         # how often the torque-speed envelope bound the motors on the fastest qualifying command
         "envelope_binding_at_max": best.get("motor_envelope_binding_fraction") if best else None,
