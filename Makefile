@@ -116,8 +116,8 @@ rollout: $(PY)  ## stage 2: record q, qd, tau at each added mass -> runs/$(NAME)
 optimize: $(PY)  ## stage 3: BO of the PEA parameters per mass -> runs/$(NAME)/design/
 	$(RUN).optimize $(OVR)
 
-compare-optimizers: $(PY)  ## BO surrogates vs grid vs random on the +3 kg roll-out (METHODS, SEEDS, BUDGET) -> runs/$(NAME)/design/compare.json
-	$(PY) benchmarks/compare_optimizers.py --rollout runs/$(NAME)/rollouts/mass_3.npz --out runs/$(NAME)/design \
+compare-optimizers: $(PY)  ## BO surrogates vs grid vs random on the roll-out at the heaviest design mass of runs/$(NAME) (METHODS, SEEDS, BUDGET) -> runs/$(NAME)/design/compare.json
+	$(PY) benchmarks/compare_optimizers.py --run runs/$(NAME) --out runs/$(NAME)/design \
 	  --methods $(METHODS) --seeds $(SEEDS) --budget $(BUDGET) $(ARGS)
 
 bo-recovery: $(PY)  ## does BO recover a known optimal spring (synthetic roll-out) in the quick budget?

@@ -17,7 +17,8 @@ reached" if more than half of the seeds never got there), best J and regret at t
 iteration (fit + acquisition) at n = 20, 50, 100 observed points. Writes ``compare.json`` and
 ``convergence.png`` into ``--out``.
 
-Run: ``python benchmarks/compare_optimizers.py [--rollout runs/x/rollouts/mass_3.npz] [--seeds 5] [--budget 40]``
+Run: ``python benchmarks/compare_optimizers.py [--run runs/x | --rollout runs/x/rollouts/mass_3.npz] [--seeds 5]
+[--budget 40]``
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import numpy as np
 import torch
 
 from legged_design.config.design import BOConfig, ObjectiveConfig
+from legged_design.config.saved import load_saved_config
 from legged_design.design.baselines import (
     dense_reference_optimum,
     evaluations_to_reach,
@@ -41,9 +43,10 @@ from legged_design.design.baselines import (
 )
 from legged_design.design.bo import run_bo, time_bo_iteration
 from legged_design.design.objective import RolloutObjective
-from legged_design.design.params import DesignSpace
+from legged_design.design.params import DesignBounds, DesignSpace, design_space_of
 from legged_design.design.plots import plot_convergence
 from legged_design.design.rollout_file import load_rollout, synthetic_rollout
+from legged_design.paths import RunPaths
 from legged_design.robots.description import robot_spec
 
 
@@ -83,7 +86,10 @@ BO_METHODS = {
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--rollout", type=Path, default=None, help="roll-out .npz (default: synthetic)")
+    ap.add_argument("--run", type=Path, default=None,
+                    help="a run directory: its robot, objective, design box and the roll-out at the heaviest of its "
+                         "design masses (design.masses of its saved configuration)")
+    ap.add_argument("--rollout", type=Path, default=None, help="roll-out .npz (default: synthetic, or --run's)")
     ap.add_argument("--robot", default="bolt", help="the robot of the roll-out (bundled name or robot.yaml path)")
     ap.add_argument("--out", type=Path, default=Path("runs/compare_optimizers"))
     ap.add_argument("--seeds", type=int, default=5)
@@ -105,14 +111,23 @@ def main() -> None:
     torch.set_num_threads(1)  # small GP algebra; one thread is fastest on shared cores
     args.out.mkdir(parents=True, exist_ok=True)
 
-    design = DesignSpace.of(robot_spec(args.robot))
+    bounds = None
+    if args.run is not None:
+        cfg = load_saved_config(RunPaths(args.run).train / "config.yaml", quiet=True)  # as the run composed it
+        design = design_space_of(cfg)
+        bounds = DesignBounds.from_config(cfg.design.get("bounds") or {}, design)
+        args.energy_model, args.alpha = str(cfg.design.objective.energy_model), float(cfg.design.objective.alpha)
+        if args.rollout is None:
+            args.rollout = RunPaths(args.run).rollout(max(float(m) for m in cfg.design.masses))
+    else:
+        design = DesignSpace.of(robot_spec(args.robot))
     if args.rollout is None:
         ro = synthetic_rollout(design, 50, 10.0, 100.0, residual=0.3, spike_fraction=0.005, seed=0)
         source = "synthetic_rollout(50 robots, 10 s, 100 Hz, residual 0.3, spikes 0.5 %)"
     else:
         ro = load_rollout(args.rollout, design.joint_names)
         source = str(args.rollout)
-    bounds = design.default_bounds()
+    bounds = design.default_bounds() if bounds is None else bounds
     objective = RolloutObjective(ro, bounds, energy_model=args.energy_model, alpha=args.alpha)
     print(f"roll-out: {source}; objective {objective.describe()}")
 

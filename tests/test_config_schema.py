@@ -89,9 +89,13 @@ def _yaml_leaves() -> list[tuple[Path, str, Any]]:
 
 def test_no_yaml_group_restates_a_schema_default():
     restated = []
-    for path, key, value in _yaml_leaves():
+    leaves = _yaml_leaves()
+    robot_keys = {key for path, key, _ in leaves if path.parent.name == "robot"}
+    for path, key, value in leaves:
         if key == "preset":
             continue
+        if path.parent.name == "preset" and key in robot_keys:
+            continue  # a preset composes after the robot's conf: its size replaces the robot's, default or not
         try:
             default = _schema_default(key.split("."))
         except KeyError:

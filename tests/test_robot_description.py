@@ -113,3 +113,18 @@ def test_check_robot_exits_2_with_one_line_and_names_the_robots_for_an_unknown_n
     good = subprocess.run([sys.executable, "-m", "legged_design.stages.check_robot", f"robot.path={STRIDER}"],
                           capture_output=True, text=True, timeout=300)
     assert good.returncode == 0 and "3 spring groups, 6 design parameters" in good.stdout, good.stderr
+
+
+def test_a_robot_conf_without_its_task_sizes_names_the_first_unset_key_in_one_line(tmp_path):
+    """The schema leaves the robot's design mass, payload grid and judged commands unset: a conf that forgets them
+    fails at composition, before any stage reads an input, naming the key and where it is set."""
+    conf = tmp_path / "conf" / "robot"
+    conf.mkdir(parents=True)
+    (conf / "bare.yaml").write_text(f"# @package _global_\nrobot: {{path: {STRIDER}}}\n")
+    out = subprocess.run([sys.executable, "-m", "legged_design.stages.statics", f"hydra.searchpath=[file://{conf.parent}]",
+                          "robot=bare", f"run_dir={tmp_path / 'run'}"], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr
+    assert "payload.commands is not set" in lines[0] and "retrain.design_mass" in lines[0], lines[0]
+    assert "conf/robot/<name>.yaml" in lines[0]

@@ -24,7 +24,7 @@ from legged_design.analysis.statics import (
     statics_sweep,
     support_lp,
 )
-from legged_design.config.schema import RetrainConfig, StaticsConfig
+from legged_design.config.schema import StaticsConfig
 from legged_design.design.params import DesignSpace
 from legged_design.errors import InputError
 from legged_design.paths import RunPaths
@@ -232,7 +232,7 @@ def test_bad_input_is_one_line_naming_it(tmp_path, robot):
 
 def test_the_design_file_defaults_to_the_runs_design_at_the_design_mass(tmp_path):
     paths = RunPaths(tmp_path / "run")
-    mass = RetrainConfig().design_mass  # the one key of the design mass
+    mass = 3.0
     assert resolve_design_file("", paths, mass) is None
     paths.theta(mass).parent.mkdir(parents=True)
     paths.theta(mass).write_text("{}")

@@ -36,7 +36,7 @@ cot:
   duration_s: 0.3
   settle_s: 0.1
   velocities: [0.3, 0.6]
-  masses: [0.0, 3.0]
+  masses: [0.0, "${retrain.design_mass}"]
 payload:
   num_envs: 2
   duration_s: 0.3
@@ -44,7 +44,7 @@ payload:
   max_mass: 0.5
   mass_step: 0.25
 statics:
-  masses: [0.0, 3.0]
+  masses: [0.0, "${retrain.design_mass}"]
   random_starts: 0
 codesign:
   max_rounds: 2

@@ -240,6 +240,8 @@ def check_values(cfg: Any, schema: type, prefix: str = "") -> None:
         if check is None:
             continue
         value = _value(cfg, f.name)
+        if _interpolation(value):
+            continue  # a plain dataclass's ``${...}`` default: checked once composed, where it resolves
         why = check.error(value)
         if why:
             shown = value if not isinstance(value, str) else repr(value)
@@ -251,6 +253,12 @@ def check_values(cfg: Any, schema: type, prefix: str = "") -> None:
         if not rel.test(*values):
             shown = ", ".join(f"{prefix}{k} = {v}" for k, v in zip(rel.keys, values, strict=True))
             raise ConfigError(f"{shown}: must satisfy {_prefixed(rel.text, rel.keys, prefix)}")
+
+
+def _interpolation(value: Any) -> bool:
+    """An unresolved ``${...}`` string, alone or as a list entry."""
+    values = value if isinstance(value, list) else [value]
+    return any(isinstance(v, str) and v.startswith("${") and v.endswith("}") for v in values)
 
 
 def _prefixed(text: str, keys: tuple[str, ...], prefix: str) -> str:

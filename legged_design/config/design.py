@@ -153,7 +153,8 @@ class DesignConfig:
     objective: ObjectiveConfig = field(default_factory=ObjectiveConfig)  # cost on the roll-out
     bo: BOConfig = field(default_factory=BOConfig)  # optimiser settings
     grid_resolution: int = count(20, lo=2)  # points per axis of the per-group (K, q0) cost maps (paper: 20 x 20)
-    masses: list[float] = mass_list([1.0, 2.0, 3.0])  # masses of the Table I equivalent
+    masses: list[float] = mass_list(["${retrain.design_mass}"])  # type: ignore[list-item]  # masses of the Table I
+    #                                  equivalent (default: the design mass; the robot's conf lists its own)
     closed_loop: ClosedLoopConfig = field(default_factory=ClosedLoopConfig)  # the expensive objective option
 
 

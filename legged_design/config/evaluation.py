@@ -13,6 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+from omegaconf import MISSING
+
 from legged_design.config.checks import (
     Check,
     Relation,
@@ -88,9 +90,9 @@ class EpisodesConfig:
 @dataclass
 class RolloutConfig(EpisodesConfig):
     settle_s: float = nonneg(1.0)
-    masses: list[float] = mass_list([0.0, 0.5, 1.0, 2.0, 3.0])
-    """Added base masses [kg] recorded, each with its own fine-tuned policy. +0.5 kg first: no policy without a
-    spring walks slowly, stands or turns at +1 kg (docs/RESULTS.md)."""
+    masses: list[float] = mass_list([0.0, "${retrain.design_mass}"])  # type: ignore[list-item]
+    """Added base masses [kg] recorded, each with its own fine-tuned policy (default: none and the design mass). A
+    robot's conf sets the steps its policies can bridge (Bolt: +0.5 kg first, docs/RESULTS.md)."""
     command: list[float] = _field([0.5, 0.0, 0.0], Check(length=3))
     record_every_substep: bool = True
     """Record at the physics rate (exact energy integrals) instead of the policy rate."""
@@ -117,7 +119,7 @@ class RolloutConfig(EpisodesConfig):
     force: bool = True
     """Record and keep a roll-out above ``max_fall_rate`` anyway (the sidecar and summary mark it ``forced``, and
     the report shows it); false refuses it."""
-    selection_commands: list[str] = choice(["walk_0.3", "walk_0.5"], COMMAND_NAMES)
+    selection_commands: list[str] = choice("${selection.commands}", COMMAND_NAMES)
     """With ``selection.enabled``: the commands a per-mass fine-tune is judged on (instead of
     ``selection.commands``). A roll-out policy is there to walk at its mass; standing in place is judged on the
     retrained policies."""
@@ -143,9 +145,9 @@ class VelocityConfig(EpisodesConfig):
 @dataclass
 class CotConfig(EpisodesConfig):
     velocities: list[float] = _field([0.25, 0.5, 0.75, 1.0], Check(lo=0.0, lo_open=True, min_length=1))
-    masses: list[float] = mass_list([0.5 * i for i in range(7)])
-    """Added base masses [kg] (default 0, 0.5, ..., 3). A seed walks at a (velocity, mass) pair when it does the
-    walking task there (``task``: at most ``task.max_fall_rate`` of its robots fall, the others walk at the
+    masses: list[float] = mass_list([0.0, "${retrain.design_mass}"])  # type: ignore[list-item]
+    """Added base masses [kg] (default: none and the design mass). A seed walks at a (velocity, mass) pair when it
+    does the walking task there (``task``: at most ``task.max_fall_rate`` of its robots fall, the others walk at the
     commanded speed, straight); a variant has a COT there when at least half of its seeds walk (mean and CI over
     those): a COT of the few robots that stay up describes a gait the policy does not have."""
 
@@ -156,13 +158,15 @@ class PayloadConfig(EpisodesConfig):
 
     num_envs: int = count(20)
     """Robots per (command, mass) pair."""
-    max_mass: float = nonneg(4.0)
-    """Heaviest added base mass of the grid [kg]."""
-    mass_step: float = positive(0.5)
-    commands: list[str] = choice(["stand", "walk_0.3", "walk_0.6", "turn_0.5"], COMMAND_NAMES)
-    """Commands evaluated (names of ``legged_design.config.commands.EVAL_COMMANDS``)."""
-    required: list[str] = choice(["stand", "walk_0.3", "turn_0.5"], COMMAND_NAMES)
-    """Commands the overall capacity needs: the smallest of their capacities."""
+    max_mass: float = nonneg(MISSING)
+    """Heaviest added base mass of the grid [kg]: the robot's (``conf/robot/<name>.yaml``)."""
+    mass_step: float = positive(MISSING)
+    """Step of the mass grid [kg]: the robot's."""
+    commands: list[str] = choice(MISSING, COMMAND_NAMES)
+    """Commands evaluated (names of ``legged_design.config.commands.EVAL_COMMANDS``): the robot's, whose walking
+    speeds are its own."""
+    required: list[str] = choice("${payload.commands}", COMMAND_NAMES)
+    """Commands the overall capacity needs: the smallest of their capacities (default: all of ``commands``)."""
 
     RELATIONS: ClassVar[tuple[Relation, ...]] = (
         relation("required commands", lambda r, c: set(r) <= set(c), "every command of required is in commands"),
@@ -188,8 +192,9 @@ class StaticsConfig:
     double and single support quasi-statically, over the admissible poses, per added base mass. The design-box
     check is made at ``retrain.design_mass``."""
 
-    masses: list[float] = mass_list([0.25 * i for i in range(17)])
-    """Added base masses [kg] (default 0, 0.25, ..., 4)."""
+    masses: list[float] = mass_list([0.0, "${retrain.design_mass}"])  # type: ignore[list-item]
+    """Added base masses [kg] (default: none and the design mass; a robot's conf sweeps past where its motors
+    bind)."""
     friction: float = positive(1.0)
     """Friction coefficient μ of the (linearised) contact cone."""
     design_file: str = ""

@@ -162,6 +162,7 @@ def check_config(cfg: Any) -> None:
     (:func:`~legged_design.config.checks.check_values`), and the run set's directories and globs
     (:func:`~legged_design.config.run_set.check_run_set`). Raises :class:`~legged_design.errors.ConfigError`."""
     check_known_keys(cfg)
+    check_set(cfg)
     check_values(cfg, Config)
     if "run_set" in cfg:
         check_run_set(cfg)  # the run directories of a run set exist, each glob matches one
@@ -170,6 +171,37 @@ def check_config(cfg: Any) -> None:
         from legged_design.robots.description import robot_of
 
         check_bounds_keys(cfg.design.bounds, robot_of(cfg).spring_group_names)  # bounds name the robot's groups
+
+
+#: Values the schema leaves unset (``???``) because they are the robot's: its design mass, its payload grid and the
+#: commands its policies are judged on. Each robot's ``conf/robot/<name>.yaml`` sets them.
+ROBOT_SIZED_HINT = "a robot's task conf sets it (conf/robot/<name>.yaml, as conf/robot/bolt.yaml does; " \
+    "docs/bring_your_own_robot.md)"
+
+
+def check_set(cfg: Any) -> None:
+    """Refuse a composed configuration that leaves a value unset (``???``), naming the first such key."""
+    from omegaconf import DictConfig, ListConfig, OmegaConf
+
+    def walk(node: Any, prefix: str) -> list[str]:  # no interpolation resolved: one may point at an unset value
+        keys = node.keys() if isinstance(node, DictConfig) else range(len(node))
+        out = []
+        for key in keys:
+            name = f"{prefix}.{key}" if prefix else str(key)
+            if OmegaConf.is_missing(node, key):
+                out.append(name)
+                continue
+            child = node._get_node(key)
+            if isinstance(child, DictConfig | ListConfig) and not child._is_none() and not child._is_interpolation():
+                out += walk(child, name)
+        return out
+
+    if not isinstance(cfg, DictConfig):
+        return
+    unset = sorted(k for k in walk(cfg, "") if not k.startswith("hydra"))
+    if unset:
+        more = f" (and {', '.join(unset[1:4])}{' …' if len(unset) > 4 else ''})" if len(unset) > 1 else ""
+        raise ConfigError(f"{unset[0]} is not set{more}: {ROBOT_SIZED_HINT}")
 
 
 def check_known_keys(cfg: Any, schema: type = Config) -> None:

@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
+from omegaconf import MISSING
+
 from legged_design.config.checks import (
     Check,
     Relation,
@@ -106,8 +108,9 @@ class SelectionConfig(EpisodesConfig):
     enabled: bool = True
     """Judge the last ``max_candidates`` checkpoints on held-out episodes and keep the latest that passes every
     command at every judged mass by the task definition (``task``); off: the newest checkpoint."""
-    commands: list[str] = choice(["walk_0.3", "stand", "turn_0.5"], COMMAND_NAMES)
-    """Commands judged (names of ``legged_design.config.commands.EVAL_COMMANDS``)."""
+    commands: list[str] = choice(MISSING, COMMAND_NAMES)
+    """Commands judged (names of ``legged_design.config.commands.EVAL_COMMANDS``): the robot's
+    (``conf/robot/<name>.yaml``), whose walking speed is its own."""
     added_mass: float = nonneg(0.0)
     """The light added base mass [kg] of the judgement, judged beside ``retrain.design_mass`` (both clipped to the
     top of the run's training range), unless the run trained at one fixed mass (then that one alone)."""
@@ -136,9 +139,10 @@ class PlayConfig(EpisodesConfig):
 
 @dataclass
 class RetrainConfig:
-    design_mass: float = nonneg(3.0)
-    """The design mass [kg]: the spring of ``design/<mass>/theta.json`` is retrained with added mass up to this
-    value, and the velocity, statics, payload and co-design stages judge the design there. The one key of it."""
+    design_mass: float = nonneg(MISSING)
+    """The design mass [kg], the robot's (``conf/robot/<name>.yaml``): the spring of ``design/<mass>/theta.json`` is
+    retrained with added mass up to this value, and the velocity, statics, payload and co-design stages judge the
+    design there. The one key of it."""
     theta_file: str = ""
     """An explicit design file instead of ``design/<mass>/theta.json``."""
     base_run: str = ""

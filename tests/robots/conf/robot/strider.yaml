@@ -11,6 +11,9 @@ env:
       lin_vel_y: [-0.2, 0.2]
   domain_rand:
     added_mass_range: [0.0, 2.0]
+retrain: {design_mass: 2.0}
+selection: {commands: [walk_0.3, stand, turn_0.5]}
+payload: {max_mass: 3.0, mass_step: 0.5, commands: [stand, walk_0.3, turn_0.5]}
 # No left/right pair flips sign (every axis is +y): the symmetry terms compare the hips in antiphase.
 rewards:
   step_at_zero_command: true
