@@ -158,13 +158,13 @@ def _robot_choice(cfg: Any) -> str:
 def _layouts(env: LeggedEnv, observations: Any) -> dict[str, list[tuple[str, int, float]]]:
     """(term, width, scale) of the actor's and the critic's input for an ``env.observations`` config (the critic
     sees the actor's terms, then its extra ones: :class:`~legged_design.envs.legged_env.LeggedEnv`)."""
-    from legged_design.envs.observations import OBS_TERMS
+    from legged_design.envs.observations import term_width
 
     policy = dict(observations.policy)
     critic = policy | dict(observations.critic_extra)
 
     def layout(terms: dict[str, Any]) -> list[tuple[str, int, float]]:
-        return [(n, OBS_TERMS[n].dim(env), float(c.scale)) for n, c in terms.items()]
+        return [(n, term_width(env, n, c), float(c.scale)) for n, c in terms.items()]
 
     return {"actor": layout(policy), "critic": layout(critic)}
 

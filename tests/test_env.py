@@ -3,6 +3,8 @@ configured event and termination terms, bad inputs; generic behaviour on every r
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import torch
@@ -194,6 +196,48 @@ def test_mirror_is_an_involution_and_follows_the_description(make_cfg, robot):
         command = torch.tensor([-1.0 if lateral == 0 else 1.0, -1.0 if lateral == 1 else 1.0,
                                 -1.0 if lateral != 2 else 1.0])  # planar velocity: polar; yaw rate: axial
         torch.testing.assert_close(m[:, part["commands"]], x[:, part["commands"]] * command, rtol=0, atol=0)
+
+
+def test_a_term_of_selected_joints_or_feet_keeps_them_and_mirrors_within_them(make_cfg):
+    """``joint_pos: {joints: [HFE, KFE]}`` keeps the four pitch joints in joint order (the hip rolls out), and the
+    term still mirrors: its mirror is the full term's mirror restricted to them (the critic's copy of the policy
+    terms, free of noise, compared)."""
+    cfg = make_cfg("env.num_envs=3", "+env.observations.policy.joint_pos.joints=[HFE,KFE]",
+                   "+env.observations.policy.foot_contact.feet=[FL,FR]")
+    env = LeggedEnv(cfg)
+    full = LeggedEnv(make_cfg("env.num_envs=3"))
+    assert env.obs_policy.dim == full.obs_policy.dim - 2
+    assert env.obs_critic.dim == full.obs_critic.dim - 2
+    gen = torch.Generator().manual_seed(0)
+    actions = torch.randn(3, env.num_actions, generator=gen)
+    for e in (env, full):
+        for _ in range(3):
+            e.step(actions)
+    keep = [env.robot.joint_names.index(n) for n in ("FL_HFE", "FL_KFE", "FR_HFE", "FR_KFE")]
+    part = dict(env.obs_critic.layout())
+    assert part["joint_pos"] == 4 and part["foot_contact"] == 2
+    x, y = env.obs_critic.compute(env), full.obs_critic.compute(full)
+    start = [n for n, _ in env.obs_critic.layout()].index("joint_pos")
+    at = sum(d for _, d in env.obs_critic.layout()[:start])
+    full_at = sum(d for _, d in full.obs_critic.layout()[:start])
+    torch.testing.assert_close(x[:, at:at + 4], y[:, full_at:full_at + 6][:, keep])
+    mx, my = env.obs_critic.mirror(env, x), full.obs_critic.mirror(full, y)
+    torch.testing.assert_close(mx[:, at:at + 4], my[:, full_at:full_at + 6][:, keep])
+    torch.testing.assert_close(env.obs_critic.mirror(env, mx), x)
+
+
+@pytest.mark.parametrize(("override", "message"), [
+    ("+env.observations.policy.joint_pos.joints=[FL_HFE]", "joint_pos.joints: the mirror image FR_HFE"),
+    ("+env.observations.policy.joint_vel.joints=[elbow]", "joint_vel.joints: ['elbow'] match no joint of bolt"),
+    ("+env.observations.policy.base_lin_vel.joints=[HFE]", "base_lin_vel.joints: base_lin_vel has no value per "
+                                                           "joint; select joints on joint_pos"),
+])
+def test_a_bad_selection_of_an_observation_term_is_one_line(make_cfg, override, message):
+    from legged_design.envs.observations import ObservationError
+
+    with pytest.raises(ObservationError, match=re.escape(message)) as err:
+        LeggedEnv(make_cfg("env.num_envs=2", override))
+    assert "\n" not in str(err.value)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)

@@ -136,13 +136,43 @@ def initial_candidate(train_cfg: DictConfig) -> Path | None:
     return Path(init) if all(plain(saved, k) == plain(train_cfg, k) for k in _NETWORK_KEYS) else None
 
 
+class HeldOutEpisodes:
+    """The selection's held-out episodes of one protocol (:func:`protocol`): one batch of ``num_envs`` robots per
+    (judged mass, command) cell, built once; calling it with a checkpoint judges that checkpoint on them
+    (:func:`judge`), every checkpoint on the same episodes (the generator is reseeded each call)."""
+
+    def __init__(self, train_cfg: DictConfig, proto: Mapping[str, Any]) -> None:
+        from legged_design.analysis.evaluation import eval_config
+        from legged_design.envs.legged_env import LeggedEnv
+
+        self.train_cfg, self.proto = train_cfg, proto
+        n = int(proto["num_envs"])
+        self.pairs = [(m, c) for m in proto["masses"] for c in proto["commands"]]
+        judge_cfg = eval_config(train_cfg, n * len(self.pairs), proto["duration_s"] + proto["settle_s"])
+        judge_cfg.seed = proto["seed"]
+        self.env = LeggedEnv(judge_cfg)
+        self.command = np.repeat(np.asarray([EVAL_COMMANDS[c] for _, c in self.pairs], dtype=np.float64), n, axis=0)
+        self.mass = np.repeat([m for m, _ in self.pairs], n)
+
+    def __call__(self, checkpoint: str | Path) -> dict[str, Any]:
+        """The judgement (:func:`judge`) of ``checkpoint`` on the held-out episodes."""
+        from legged_design.analysis.evaluation import run_policy, tracking_summary
+
+        env, proto, n = self.env, self.proto, int(self.proto["num_envs"])
+        env.gen.manual_seed(int(proto["seed"]))  # every candidate meets the same held-out episodes
+        _, policy = load_policy(env, self.train_cfg.train, checkpoint)
+        run = run_policy(env, policy, self.command, self.mass, proto["duration_s"], proto["settle_s"])
+        cells: dict[str, dict[str, Any]] = {}
+        for i, (m, c) in enumerate(self.pairs):
+            summary = tracking_summary(run.subset(np.arange(i * n, (i + 1) * n)), env.torque_limit)
+            cells.setdefault(str(float(m)), {})[c] = task_cell(summary)
+        return judge(cells, proto["task"])
+
+
 def select_checkpoint(train_cfg: DictConfig, log_dir: Path, stage: str) -> Path:
     """Judge the candidates of ``log_dir`` (trained with ``train_cfg``) latest first, stopping at the first that
     meets the rule, and write :data:`SELECTION_FILE`. A selection already made for the same newest checkpoint and
     protocol is kept."""
-    from legged_design.analysis.evaluation import eval_config, run_policy, tracking_summary
-    from legged_design.envs.legged_env import LeggedEnv
-
     log_dir = Path(log_dir)
     last = last_checkpoint(log_dir)
     if last is None:
@@ -160,23 +190,10 @@ def select_checkpoint(train_cfg: DictConfig, log_dir: Path, stage: str) -> Path:
     init = initial_candidate(train_cfg)
     if init is not None:  # judged last (iteration -1): kept only when no trained checkpoint meets the rule
         cands.insert(0, {"checkpoint": INITIAL_WEIGHTS, "iteration": -1, "source": str(init.resolve())})
-    names, n, masses = proto["commands"], proto["num_envs"], proto["masses"]
-    pairs = [(m, c) for m in masses for c in names]
-    judge_cfg = eval_config(train_cfg, n * len(pairs), proto["duration_s"] + proto["settle_s"])
-    judge_cfg.seed = proto["seed"]
-    env = LeggedEnv(judge_cfg)
-    command = np.repeat(np.asarray([EVAL_COMMANDS[c] for _, c in pairs], dtype=np.float64), n, axis=0)
-    mass = np.repeat([m for m, _ in pairs], n)
-    at = "/".join(f"+{m:g}" for m in masses)
+    judge_episodes = HeldOutEpisodes(train_cfg, proto)
+    at = "/".join(f"+{m:g}" for m in proto["masses"])
     for cand in reversed(cands):
-        env.gen.manual_seed(proto["seed"])  # every candidate meets the same held-out episodes
-        _, policy = load_policy(env, train_cfg.train, cand.get("source") or log_dir / cand["checkpoint"])
-        run = run_policy(env, policy, command, mass, proto["duration_s"], proto["settle_s"])
-        cells: dict[str, dict[str, Any]] = {}
-        for i, (m, c) in enumerate(pairs):
-            summary = tracking_summary(run.subset(np.arange(i * n, (i + 1) * n)), env.torque_limit)
-            cells.setdefault(str(float(m)), {})[c] = task_cell(summary)
-        cand.update(judge(cells, proto["task"]))
+        cand.update(judge_episodes(cand.get("source") or log_dir / cand["checkpoint"]))
         ok = cand["failures"] == 0
         shown = " / ".join(f"{c} {100 * f:.0f} %" for c, f in cand["fall_rate"].items())
         fails = "; ".join(f"{c} at +{float(m):g} kg: {j['why_fails']}" for m, per in cand["judged"].items()

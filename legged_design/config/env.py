@@ -52,6 +52,12 @@ class ObsTermConfig:
     """Multiplies the term (legged_gym's obs_scales)."""
     noise: float = nonneg(0.0)
     """Half-width of uniform noise added in physical units before scaling (× ``noise_level``)."""
+    joints: list[str] = field(default_factory=list)
+    """A per-joint term (``joint_pos``, ``joint_vel``, ``last_action``, ``motor_torque``) of only the joints whose
+    names contain one of these (in the robot's joint order; empty: every actuated joint). The selection holds each
+    selected joint's mirror image, so that the term still mirrors."""
+    feet: list[str] = field(default_factory=list)
+    """A per-foot term (``foot_contact``) of only these feet (names or substrings), mirror images included."""
 
 
 @dataclass

@@ -3,7 +3,9 @@
 A term is a function of the environment returning ``(num_envs, dim)`` in physical units; the configuration
 chooses terms, their order, scale and noise by name (never by index slices). Noise is uniform,
 ``U(−1, 1) · noise · noise_level``, added in physical units before scaling. Widths follow the robot: J values for
-a per-joint term (J actuated joints), F for a per-foot term (F feet); Bolt has J = 6, F = 2.
+a per-joint term (J actuated joints), F for a per-foot term (F feet); Bolt has J = 6, F = 2. A per-joint or per-foot
+term takes its own parameters too: ``joints`` / ``feet`` keep only the joints or feet whose names contain one of the
+given patterns (:func:`selection`; mirror images selected together), e.g. ``joint_vel: {joints: [HFE, KFE]}``.
 
 Every term knows its left/right mirror image from the robot description (``robot.yaml``'s ``mirror``): per-joint
 terms take the mirrored joints with their signs, per-foot terms the mirrored feet, base-frame vectors reflect
@@ -32,8 +34,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
+import numpy as np
 import torch
 
 from legged_design.errors import InputError
@@ -50,6 +53,9 @@ class ObsTerm:
     func: Callable[[LeggedEnv], torch.Tensor]
     dim: Callable[[LeggedEnv], int]
     mirror: Callable[[LeggedEnv, torch.Tensor], torch.Tensor]
+    per: str = ""
+    """``joint`` or ``foot`` for a term with one value per actuated joint or per foot (its configuration may
+    select some: ``joints`` / ``feet``), else empty."""
 
 
 _SIGNS: dict[tuple[str, int, torch.device, torch.dtype], torch.Tensor] = {}  # made once per kind, axis, device
@@ -149,10 +155,10 @@ OBS_TERMS: dict[str, ObsTerm] = {
     "base_ang_vel": ObsTerm(lambda e: e.base_ang_vel, _const(3), _reflect("axial")),
     "projected_gravity": ObsTerm(lambda e: e.projected_gravity, _const(3), _reflect("polar")),
     "commands": ObsTerm(lambda e: e.commands, _const(3), _reflect("command")),
-    "joint_pos": ObsTerm(lambda e: e.joint_pos - e.default_joint_pos, _nj, _joints),
-    "joint_vel": ObsTerm(lambda e: e.joint_vel, _nj, _joints),
-    "foot_contact": ObsTerm(lambda e: e.foot_contact.float(), _nf, _feet),
-    "last_action": ObsTerm(lambda e: e.actions, _nj, _joints),
+    "joint_pos": ObsTerm(lambda e: e.joint_pos - e.default_joint_pos, _nj, _joints, per="joint"),
+    "joint_vel": ObsTerm(lambda e: e.joint_vel, _nj, _joints, per="joint"),
+    "foot_contact": ObsTerm(lambda e: e.foot_contact.float(), _nf, _feet, per="foot"),
+    "last_action": ObsTerm(lambda e: e.actions, _nj, _joints, per="joint"),
     # the gait clock (sin, cos of 2πφ); the mirror shifts its phase (rewards/gait.py)
     "gait_phase": ObsTerm(_clock, _const(2), _clock_mirror),
     # each foot's clock: sin 2πφ_f of every foot, then cos 2πφ_f; the mirror swaps mirrored feet
@@ -162,7 +168,7 @@ OBS_TERMS: dict[str, ObsTerm] = {
     "added_mass": ObsTerm(lambda e: e.added_mass[:, None], _const(1), _same),
     "spring": ObsTerm(lambda e: torch.cat([e.spring_stiffness, e.spring_rest_angle], dim=1),
                       lambda e: 2 * e.num_actions, _spring_mirror),
-    "motor_torque": ObsTerm(lambda e: e.motor_torque, _nj, _joints),
+    "motor_torque": ObsTerm(lambda e: e.motor_torque, _nj, _joints, per="joint"),
 }
 
 
@@ -171,24 +177,77 @@ class ObservationError(InputError, KeyError):
         return str(self.args[0])
 
 
+def selection(env: LeggedEnv, name: str, cfg: Any, where: str = "env.observations") -> np.ndarray | None:
+    """The joints (or feet) a per-joint (per-foot) term ``name`` keeps by its configuration's ``joints`` (``feet``),
+    as indices in the robot's order; None: all of them. A selection on a term without such values, one matching
+    nothing, or one that leaves out a selected joint's (foot's) mirror image is an :class:`ObservationError`."""
+    term = OBS_TERMS[name]
+    joints, feet = list(getattr(cfg, "joints", None) or []), list(getattr(cfg, "feet", None) or [])
+    for key, given, kind in (("joints", joints, "joint"), ("feet", feet, "foot")):
+        if given and term.per != kind:
+            raise ObservationError(f"{where}.{name}.{key}: {name} has no value per {kind}; select {key} on "
+                                   f"{', '.join(n for n, t in OBS_TERMS.items() if t.per == kind)}")
+    if not (joints or feet):
+        return None
+    robot = env.robot
+    if joints:
+        hits = [i for i, n in enumerate(robot.joint_names) if any(p in n for p in joints)]
+        mirror, names = np.asarray(robot.mirror_index), robot.joint_names
+    else:
+        hits = [i for i, n in enumerate(robot.foot_names) if any(p in n for p in feet)]
+        mirror, names = np.asarray(robot.foot_mirror_index), robot.foot_names
+    key = "joints" if joints else "feet"
+    if not hits:
+        raise ObservationError(f"{where}.{name}.{key}: {joints or feet} match no {key[:-1] if joints else 'foot'} "
+                               f"of {robot.name}: {', '.join(names)}")
+    lost = [names[int(mirror[i])] for i in hits if int(mirror[i]) not in hits]
+    if lost:
+        raise ObservationError(f"{where}.{name}.{key}: the mirror image {lost[0]} of a selected one is left out; "
+                               f"select mirror pairs together")
+    return np.asarray(hits, dtype=np.int64)
+
+
+def term_width(env: LeggedEnv, name: str, cfg: Any) -> int:
+    """The width of term ``name`` under its configuration (its selection of joints or feet)."""
+    idx = selection(env, name, cfg)
+    return OBS_TERMS[name].dim(env) if idx is None else len(idx)
+
+
 class ObservationGroup:
     """A list of configured terms concatenated into one ``(num_envs, dim)`` tensor."""
 
-    def __init__(self, env: LeggedEnv, terms: dict[str, object], noise: bool, noise_level: float,
+    def __init__(self, env: LeggedEnv, terms: dict[str, Any], noise: bool, noise_level: float,
                  clip: float) -> None:
         self.names: list[str] = []
         self.scales: list[float] = []
         self.noises: list[float] = []
+        self.keep: list[torch.Tensor | None] = []
+        """Per term, the indices of the joints (feet) it keeps, or None for all."""
+        self._mirror: list[tuple[torch.Tensor, torch.Tensor | None] | None] = []
+        """Per selecting term, its mirror within the selection: (positions of the mirror images, signs)."""
         for name, cfg in terms.items():
             if name not in OBS_TERMS:
                 raise ObservationError(f"unknown observation term {name!r}; valid: {', '.join(OBS_TERMS)}")
             self.names.append(name)
             self.scales.append(float(cfg.scale))
             self.noises.append(float(cfg.noise) * noise_level if noise else 0.0)
+            idx = selection(env, name, cfg)
+            self.keep.append(None if idx is None else torch.as_tensor(idx, device=env.device))
+            self._mirror.append(None if idx is None else self._sub_mirror(env, OBS_TERMS[name].per, idx))
         if not self.names:
             raise ObservationError("an observation group needs at least one term")
-        self.dims = [OBS_TERMS[n].dim(env) for n in self.names]
+        self.dims = [OBS_TERMS[n].dim(env) if k is None else len(k) for n, k in zip(self.names, self.keep,
+                                                                                 strict=True)]
         self.clip = clip
+
+    @staticmethod
+    def _sub_mirror(env: LeggedEnv, per: str, idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor | None]:
+        full = np.asarray(env.robot.mirror_index if per == "joint" else env.robot.foot_mirror_index)
+        where = {int(j): p for p, j in enumerate(idx)}
+        position = torch.as_tensor([where[int(full[j])] for j in idx], device=env.device)
+        sign = (torch.as_tensor(np.asarray(env.robot.mirror_sign)[idx], dtype=torch.float32, device=env.device)
+                if per == "joint" else None)
+        return position, sign
 
     @property
     def dim(self) -> int:
@@ -197,13 +256,15 @@ class ObservationGroup:
     def compute(self, env: LeggedEnv, cache: dict[str, torch.Tensor] | None = None) -> torch.Tensor:
         """The group's observation; ``cache`` shares raw term values between groups within one step."""
         parts = []
-        for name, scale, noise in zip(self.names, self.scales, self.noises, strict=True):
+        for name, scale, noise, keep in zip(self.names, self.scales, self.noises, self.keep, strict=True):
             if cache is None:
                 x = OBS_TERMS[name].func(env)
             elif name in cache:
                 x = cache[name]
             else:
                 x = cache[name] = OBS_TERMS[name].func(env)
+            if keep is not None:
+                x = x[:, keep]
             if noise > 0.0:
                 x = x + (2.0 * torch.rand_like(x) - 1.0) * noise
             parts.append(x * scale)
@@ -212,7 +273,15 @@ class ObservationGroup:
     def mirror(self, env: LeggedEnv, obs: torch.Tensor) -> torch.Tensor:
         """Left/right mirror of a batch of this group's observations (scales are mirror-invariant)."""
         parts = torch.split(obs, self.dims, dim=-1)
-        return torch.cat([OBS_TERMS[n].mirror(env, p) for n, p in zip(self.names, parts, strict=True)], dim=-1)
+        out = []
+        for name, part, sub in zip(self.names, parts, self._mirror, strict=True):
+            if sub is None:
+                out.append(OBS_TERMS[name].mirror(env, part))
+                continue
+            position, sign = sub
+            moved = part[..., position.to(part.device)]
+            out.append(moved if sign is None else moved * sign.to(part.device, part.dtype))
+        return torch.cat(out, dim=-1)
 
     def layout(self) -> list[tuple[str, int]]:
         return list(zip(self.names, self.dims, strict=True))
