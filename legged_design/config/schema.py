@@ -53,6 +53,7 @@ from legged_design.config.train import (
     AlgorithmConfig,
     ModelConfig,
     PlayConfig,
+    PoolConfig,
     RetrainConfig,
     SelectionConfig,
     TrainConfig,
@@ -134,6 +135,7 @@ class Config:
     rollout: RolloutConfig = field(default_factory=RolloutConfig)
     design: DesignConfig = field(default_factory=DesignConfig)
     retrain: RetrainConfig = field(default_factory=RetrainConfig)
+    pool: PoolConfig = field(default_factory=PoolConfig)
     velocity: VelocityConfig = field(default_factory=VelocityConfig)
     cot: CotConfig = field(default_factory=CotConfig)
     statics: StaticsConfig = field(default_factory=StaticsConfig)

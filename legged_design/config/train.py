@@ -175,3 +175,15 @@ class RetrainConfig:
         relation("mass_below_fraction mass_above_fraction", lambda a, b: a + b <= 1.0,
                  "mass_below_fraction + mass_above_fraction <= 1"),
     )
+
+
+@dataclass
+class PoolConfig:
+    """Independent training runs side by side (:mod:`legged_design.run_pool`): the retraining's seeds × variants,
+    and so ``make headline`` and ``make long``."""
+
+    workers: int = count(1)
+    """Runs trained at once, each in a process of its own; 1: one after the other in the stage's process."""
+    threads: int = count(0, lo=0)
+    """Torch and MuJoCo threads of each run (0: ``train.torch_threads`` and ``env.num_threads`` as they are). A
+    run's numbers depend on its thread count, not on what runs beside it."""

@@ -26,21 +26,29 @@ from omegaconf import DictConfig
 
 from legged_design.analysis.run_set import record_provenance, source_state
 from legged_design.paths import RunPaths
+from legged_design.run_pool import Job, run_jobs
 from legged_design.stages.common import stage_main
 from legged_design.training import run_training
 from legged_design.workflows.recipes import variant_config
 
 
+def train_run(cfg: DictConfig, name: str) -> dict[str, Any]:
+    """One retraining run (a pool job: :mod:`legged_design.run_pool`)."""
+    print(f"[retrain] {name}")
+    return run_training(cfg, stage=name)
+
+
 def run_retraining(cfg: DictConfig) -> dict[str, Any]:
-    """Every retraining run of ``retrain.seeds`` x ``retrain.variants``; their summaries by run name."""
-    summaries = {}
+    """Every retraining run of ``retrain.seeds`` x ``retrain.variants``, ``pool.workers`` at a time; their
+    summaries by run name."""
     source = source_state()  # the code this job started with
-    for seed in cfg.retrain.seeds:
-        for variant in cfg.retrain.variants:
-            name = RunPaths.retrain_name(variant, int(seed))
-            print(f"[retrain] {name}")
-            summaries[name] = run_training(variant_config(cfg, variant, int(seed)), stage=name)
-            record_provenance(cfg, variant, int(seed), RunPaths.of(cfg).stage_dir(name), source)
+    paths = RunPaths.of(cfg)
+    runs = [(variant, int(seed)) for seed in cfg.retrain.seeds for variant in cfg.retrain.variants]
+    jobs = [Job(RunPaths.retrain_name(v, s), train_run, variant_config(cfg, v, s),
+                paths.stage_dir(RunPaths.retrain_name(v, s)), int(cfg.retrain.max_iterations)) for v, s in runs]
+    summaries = run_jobs(jobs, int(cfg.pool.workers), int(cfg.pool.threads), "retrain")
+    for variant, seed in runs:
+        record_provenance(cfg, variant, seed, paths.stage_dir(RunPaths.retrain_name(variant, seed)), source)
     return summaries
 
 
