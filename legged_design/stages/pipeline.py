@@ -17,6 +17,7 @@ from typing import Any
 
 from omegaconf import DictConfig, open_dict
 
+from legged_design import stage_times
 from legged_design.errors import ConfigError
 from legged_design.paths import RunPaths
 from legged_design.run_lock import hold
@@ -72,19 +73,25 @@ def run_pipeline(cfg: DictConfig, only: list[str] | None = None) -> dict[str, An
     if unknown:
         raise ConfigError(f"PIPELINE_STAGES names unknown stage(s) {unknown}; stages: {', '.join(names)}")
     start = time.time()
+    todo = [n for n in names if not (only and n not in only)
+            and not (state["stages"].get(n, {}).get("done") and n != "report")]
+    times, key = stage_times.history_path(paths.root), f"{cfg.robot.name}/{cfg.preset}"
     for name, func in STAGES:
         if only and name not in only:
             continue
-        if state["stages"].get(name, {}).get("done") and name != "report":
+        if name not in todo:
             print(f"[pipeline] {name}: done before ({state['stages'][name]['wall_time_s']:.0f} s), skipped")
             continue
-        print(f"[pipeline] {name} ...")
+        left = todo[todo.index(name):]
+        eta = stage_times.describe(*stage_times.estimate_left(stage_times.load(times), key, left), key)
+        print(f"[pipeline] {name} ({names.index(name) + 1} of {len(names)}; {eta}) ...")
         t0 = time.time()
         with hold(paths.root, LOCKS.get(name, name)):  # as its own entry point takes it: one writer per stage
             func(cfg)
         state["stages"][name] = {"done": True, "wall_time_s": time.time() - t0,
                                  "finished": time.strftime("%Y-%m-%d %H:%M:%S")}
         write_json(state_path, state)
+        stage_times.record(times, key, name, state["stages"][name]["wall_time_s"], state["stages"][name]["finished"])
         print(f"[pipeline] {name}: {state['stages'][name]['wall_time_s']:.0f} s")
     state["total_wall_time_s"] = sum(s["wall_time_s"] for s in state["stages"].values())
     state["this_call_wall_time_s"] = time.time() - start
