@@ -143,7 +143,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("envs",),  # the legged_gym port on the simulator
     ("control", "rewards"),
     ("sim", "design"),  # the simulator; the optimisation library (θ, J on roll-outs, BO, baselines)
-    ("config", "run_lock", "resume_state"),
+    ("config", "run_lock", "resume_state", "run_pool", "stage_times"),
     ("robots", "paths"),
     ("errors", "resources", "jsonio", "runtime", ""),
 )
