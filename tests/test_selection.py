@@ -17,6 +17,7 @@ from legged_design.analysis.selection import (
     initial_candidate,
     judge,
     judged_masses,
+    reached_mass,
     select_checkpoint,
     selection_mass,
     selection_score,
@@ -123,6 +124,21 @@ def test_a_run_is_judged_at_zero_and_the_design_mass_within_the_range_it_trained
     assert judged_masses(make_cfg("retrain.design_mass=3.0", "env.domain_rand.added_mass_range=[0.0,0.0]")) == [0.0]
     assert judged_masses(make_cfg("env.domain_rand.added_mass_range=[1.5,1.5]")) == [1.5]  # a fixed mass
     assert judged_masses(make_cfg("retrain.design_mass=0.0")) == [0.0]
+
+
+def test_a_design_mass_the_curriculum_never_reached_is_not_judged(make_cfg, tmp_path):
+    cfg = make_cfg("retrain.design_mass=3.0", "env.domain_rand.added_mass_range=[0.0,3.5]",
+                   "env.domain_rand.added_mass_curriculum=true")
+    rows = [{"iteration": 0, "Curriculum/max_level_mass": 1.0}, {"iteration": 1, "Curriculum/max_level_mass": 2.5},
+            {"iteration": 2, "Curriculum/max_level_mass": 1.5}]  # demoted at the end: the run did draw 2.5 kg
+    (tmp_path / "progress.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    assert reached_mass(cfg, tmp_path) == 2.5
+    assert judged_masses(cfg, 2.5) == [0.0]  # the +3 kg cells would decide nothing
+    assert judged_masses(cfg, 3.0) == judged_masses(cfg, 3.5) == judged_masses(cfg) == [0.0, 3.0]
+    assert reached_mass(cfg, tmp_path / "elsewhere") is None  # no log: judged as configured
+    plain = make_cfg("retrain.design_mass=3.0", "env.domain_rand.added_mass_range=[0.0,3.5]",
+                     "env.domain_rand.added_mass_curriculum=false")
+    assert reached_mass(plain, tmp_path) == 3.5  # every episode draws from the whole range
 
 
 def _record(passes: int, cells: int, worst: float) -> dict:

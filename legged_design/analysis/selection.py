@@ -6,7 +6,9 @@ with more iterations. With ``selection.enabled`` a finished run is judged on hel
 of ``selection.commands`` and judged mass walk for ``duration_s`` after ``settle_s``, with no noise or pushes.
 **Judged masses** (:func:`judged_masses`, from the run's own configuration): a run trained at one fixed mass is
 judged there; a run trained over a range ``[lo, hi]`` at ``selection.added_mass`` (0 kg) and at
-``retrain.design_mass``, both clipped to ``hi`` (a range with top 0 gives 0 kg alone). The candidates are the last
+``retrain.design_mass``, both clipped to ``hi`` (a range with top 0 gives 0 kg alone), the design mass only if the
+run's mass curriculum reached it (:func:`reached_mass`: a base policy whose levels stopped at +1.5 kg is judged at
+0 kg alone). The candidates are the last
 ``max_candidates`` checkpoints (the one after the first update, ``model_0``, aside: it is the initial weights). A
 fine-tune (``train.init_checkpoint``) also offers its initial weights, judged last, when they fit its network (same
 robot, observation terms and network sizes): a fine-tune that never improves on its starting point at the judged
@@ -78,15 +80,41 @@ def choose(candidates: Sequence[dict[str, Any]]) -> int:
                                        -ic[1]["iteration"]))[0]
 
 
-def judged_masses(train_cfg: DictConfig) -> list[float]:
+def judged_masses(train_cfg: DictConfig, reached: float | None = None) -> list[float]:
     """The added masses a run is judged at (the module docstring): its fixed training mass, else
-    ``selection.added_mass`` and ``retrain.design_mass``, each clipped to the top of its training range."""
+    ``selection.added_mass`` and ``retrain.design_mass``, each clipped to the top of its training range; with
+    ``reached`` (the heaviest mass its curriculum drew, :func:`reached_mass`), a mass above it is not judged (every
+    candidate falls there: those episodes decide nothing)."""
     lo, hi = (float(x) for x in train_cfg.env.domain_rand.added_mass_range)
     if lo == hi:
         return [lo]
     light = min(float(train_cfg.selection.added_mass), hi)
     heavy = min(float(train_cfg.retrain.design_mass), hi)
+    if reached is not None and heavy > reached + 1e-9:
+        return [light]
     return sorted({light, heavy})
+
+
+def reached_mass(train_cfg: DictConfig, log_dir: Path) -> float | None:
+    """The heaviest added mass the run's training drew from: the top of its range without a mass curriculum, else
+    the highest level (or global upper end) its curriculum reached over the run (``progress.jsonl``'s
+    ``Curriculum/max_level_mass`` or ``Curriculum/added_mass_hi``); None when the run logged neither."""
+    dr = train_cfg.env.domain_rand
+    if not bool(dr.added_mass_curriculum):
+        return float(dr.added_mass_range[1])
+    progress = Path(log_dir) / "progress.jsonl"
+    if not progress.is_file():
+        return None
+    top = None
+    for line in progress.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except ValueError:
+            continue
+        for key in ("Curriculum/max_level_mass", "Curriculum/added_mass_hi"):
+            if isinstance(row.get(key), int | float):
+                top = max(float(row[key]), top if top is not None else float("-inf"))
+    return top
 
 
 def selection_mass(train_cfg: DictConfig) -> float:
@@ -94,12 +122,13 @@ def selection_mass(train_cfg: DictConfig) -> float:
     return judged_masses(train_cfg)[0]
 
 
-def protocol(train_cfg: DictConfig) -> dict[str, Any]:
+def protocol(train_cfg: DictConfig, reached: float | None = None) -> dict[str, Any]:
+    """The held-out episodes a run's candidates are judged on; ``reached``: :func:`judged_masses`."""
     s = train_cfg.selection
     unknown = [c for c in s.commands if c not in EVAL_COMMANDS]
     if unknown or not s.commands:
         raise ConfigError(f"selection.commands {list(s.commands)}: give names among {sorted(EVAL_COMMANDS)}")
-    masses = judged_masses(train_cfg)
+    masses = judged_masses(train_cfg, reached)
     return {"commands": list(s.commands), "added_mass": masses[0], "masses": masses, "num_envs": int(s.num_envs),
             "duration_s": float(s.duration_s), "settle_s": float(s.settle_s),
             "max_fall_rate": float(train_cfg.task.max_fall_rate),
@@ -177,7 +206,7 @@ def select_checkpoint(train_cfg: DictConfig, log_dir: Path, stage: str) -> Path:
     last = last_checkpoint(log_dir)
     if last is None:
         raise ValueError(f"no checkpoint in {log_dir} to select from")
-    proto = protocol(train_cfg)
+    proto = protocol(train_cfg, reached_mass(train_cfg, log_dir))
     path = log_dir / SELECTION_FILE
     if path.is_file():
         kept = json.loads(path.read_text())
