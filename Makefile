@@ -43,7 +43,7 @@ LONG := name=$(LONG_NAME) robot=$(ROBOT) preset=$(PRESET) sim.backend=$(SIM) ret
 HEADLINE := "retrain.seeds=$(HEADLINE_SEEDS)" "retrain.variants=$(HEADLINE_VARIANTS)" velocity.num_envs=50 \
   payload.num_envs=50 cot.num_envs=50
 
-.PHONY: help install test test-all test-slow lint bench bench-env bench-train gpu-check gpu-wheelhouse bench-objective compare-rewards train train-conditioned conditioned-map play eval-walk tensorboard \
+.PHONY: help install test test-all test-slow golden lint bench bench-env bench-train gpu-check gpu-wheelhouse bench-objective compare-rewards train train-conditioned conditioned-map play eval-walk tensorboard \
         check-robot rollout optimize compare-optimizers bo-recovery retrain velocity cot payload headline-table budget statics closed-loop codesign-loop codesign report report-check pipeline headline long clean-runs
 
 help:  ## list the targets
@@ -65,6 +65,12 @@ test-all: $(PY)  ## the test suite including the slow end-to-end test
 
 test-slow: $(PY)  ## only the slow tests (end-to-end pipeline, long BO runs)
 	$(PY) -m pytest -q -m slow -n $(TEST_WORKERS)
+
+golden: $(PY)  ## remake tests/golden/bolt_tiny.json: Bolt's tiny pipeline with the golden test's arguments, on this machine (runs/golden)
+	rm -rf runs/golden
+	$(PY) -m legged_design.stages.pipeline preset=tiny "design.masses=[3.0]" "rollout.masses=[0.0,3.0]" \
+	  retrain.design_mass=3.0 run_dir=runs/golden
+	$(PY) tests/golden_figures.py runs/golden tests/golden/bolt_tiny.json $$(git rev-parse --short HEAD)
 
 lint: $(PY)  ## ruff
 	$(VENV)/bin/ruff check legged_design tests benchmarks
