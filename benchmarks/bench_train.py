@@ -164,7 +164,8 @@ def side_by_side(args: argparse.Namespace, num_envs: int, backend: str) -> dict[
 
     with tempfile.TemporaryDirectory() as tmp:
         outs = [Path(tmp) / f"pair_{i}.json" for i in range(2)]
-        cmd = [sys.executable, __file__, "--num-envs", str(num_envs), "--backend", backend, "--iterations",
+        cmd = [sys.executable, __file__, "--num-envs", str(num_envs), "--backend", backend, "--device", args.device,
+               "--iterations",
                str(args.iterations), "--warmup", str(args.warmup), "--raw-seconds", str(args.raw_seconds),
                "--threads", "1", "--label", f"{args.label}-pair", "--override", *args.override]
         procs = [subprocess.Popen([*cmd, "--out", str(o)], stdout=subprocess.DEVNULL) for o in outs]

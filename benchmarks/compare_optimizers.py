@@ -105,8 +105,8 @@ def main() -> None:
     ap.add_argument("--thinning", type=int, default=BOConfig.thinning)
     ap.add_argument("--restarts", type=int, default=BOConfig.num_restarts)
     ap.add_argument("--raw-samples", type=int, default=BOConfig.raw_samples)
-    ap.add_argument("--energy-model", default=ObjectiveConfig.energy_model)
-    ap.add_argument("--alpha", type=float, default=ObjectiveConfig.alpha)
+    ap.add_argument("--energy-model", default=None, help=f"default: --run's, else {ObjectiveConfig.energy_model}")
+    ap.add_argument("--alpha", type=float, default=None, help=f"default: --run's, else {ObjectiveConfig.alpha}")
     args = ap.parse_args()
     torch.set_num_threads(1)  # small GP algebra; one thread is fastest on shared cores
     args.out.mkdir(parents=True, exist_ok=True)
@@ -116,7 +116,10 @@ def main() -> None:
         cfg = load_saved_config(RunPaths(args.run).train / "config.yaml", quiet=True)  # as the run composed it
         design = design_space_of(cfg)
         bounds = DesignBounds.from_config(cfg.design.get("bounds") or {}, design)
-        args.energy_model, args.alpha = str(cfg.design.objective.energy_model), float(cfg.design.objective.alpha)
+        if args.energy_model is None:
+            args.energy_model = str(cfg.design.objective.energy_model)
+        if args.alpha is None:
+            args.alpha = float(cfg.design.objective.alpha)
         if args.rollout is None:
             args.rollout = RunPaths(args.run).rollout(max(float(m) for m in cfg.design.masses))
     else:
@@ -128,6 +131,8 @@ def main() -> None:
         ro = load_rollout(args.rollout, design.joint_names)
         source = str(args.rollout)
     bounds = design.default_bounds() if bounds is None else bounds
+    args.energy_model = ObjectiveConfig.energy_model if args.energy_model is None else args.energy_model
+    args.alpha = ObjectiveConfig.alpha if args.alpha is None else args.alpha
     objective = RolloutObjective(ro, bounds, energy_model=args.energy_model, alpha=args.alpha)
     print(f"roll-out: {source}; objective {objective.describe()}")
 

@@ -158,13 +158,20 @@ def _robot_choice(cfg: Any) -> str:
 def _layouts(env: LeggedEnv, observations: Any) -> dict[str, list[tuple[str, int, float]]]:
     """(term, width, scale) of the actor's and the critic's input for an ``env.observations`` config (the critic
     sees the actor's terms, then its extra ones: :class:`~legged_design.envs.legged_env.LeggedEnv`)."""
-    from legged_design.envs.observations import term_width
+    from legged_design.envs.observations import selection, term_width
 
     policy = dict(observations.policy)
     critic = policy | dict(observations.critic_extra)
 
+    def label(name: str, cfg: Any) -> str:  # a term of some joints (feet) is another input than the whole term
+        idx = selection(env, name, cfg)
+        if idx is None:
+            return name
+        names = env.robot.joint_names if getattr(cfg, "joints", None) else env.robot.foot_names
+        return f"{name}[{','.join(names[i] for i in idx)}]"
+
     def layout(terms: dict[str, Any]) -> list[tuple[str, int, float]]:
-        return [(n, term_width(env, n, c), float(c.scale)) for n, c in terms.items()]
+        return [(label(n, c), term_width(env, n, c), float(c.scale)) for n, c in terms.items()]
 
     return {"actor": layout(policy), "critic": layout(critic)}
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from omegaconf import DictConfig, open_dict
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from legged_design.errors import InputError
 
@@ -94,12 +94,36 @@ def _last_line(log: Path) -> str:
     return lines[-1][:200] if lines else ""
 
 
-def run_jobs(jobs: Sequence[Job], workers: int, threads: int, label: str,
-             progress_every_s: float = 60.0) -> dict[str, Any]:
+def _resolved(cfg: DictConfig) -> DictConfig:
+    """``cfg`` with every interpolation resolved here, where Hydra's resolvers (``${hydra:runtime.cwd}``) work."""
+    out = cfg.copy()
+    OmegaConf.resolve(out)
+    return out
+
+
+def run_jobs(jobs: Sequence[Job], workers: int, threads: int, label: str, progress_every_s: float = 60.0,
+             on_done: Callable[[Job, Any], None] | None = None) -> dict[str, Any]:
     """Run ``jobs``, at most ``workers`` at a time, each on ``threads`` threads (0: as configured); their results
-    by name, in job order. ``workers`` <= 1: one after the other in this process (output unchanged)."""
+    by name, in job order; ``on_done(job, result)`` right after each finishes, in this process. ``workers`` <= 1:
+    one after the other in this process (output unchanged; torch's thread count restored after)."""
+    names = [job.name for job in jobs]
+    if len(set(names)) != len(names):
+        twice = sorted({n for n in names if names.count(n) > 1})
+        raise RunFailedError(f"{label}: runs {twice} appear twice (the same run directory); list each seed and "
+                             "variant once")
+    done = on_done or (lambda job, result: None)
     if workers <= 1 or len(jobs) <= 1:
-        return {job.name: job.func(with_threads(job.cfg, threads), job.name) for job in jobs}
+        import torch
+
+        before = torch.get_num_threads()
+        results = {}
+        try:
+            for job in jobs:
+                results[job.name] = job.func(with_threads(job.cfg, threads), job.name)
+                done(job, results[job.name])
+        finally:
+            torch.set_num_threads(before)
+        return results
     ctx = mp.get_context("spawn")
     out = ctx.Queue()
     waiting = list(jobs)
@@ -113,8 +137,8 @@ def run_jobs(jobs: Sequence[Job], workers: int, threads: int, label: str,
             while waiting and len(running) < workers:
                 job = waiting.pop(0)
                 log = job.log_dir / "train.log"
-                proc = ctx.Process(target=_worker, args=(job.func, with_threads(job.cfg, threads), job.name,
-                                                         str(log), out), name=job.name, daemon=False)
+                proc = ctx.Process(target=_worker, args=(job.func, _resolved(with_threads(job.cfg, threads)),
+                                                         job.name, str(log), out), name=job.name, daemon=False)
                 proc.start()
                 running[job.name] = (proc, job, time.monotonic())
                 print(f"[{label}] {job.name} started (pid {proc.pid}; log {log})")
@@ -123,8 +147,11 @@ def run_jobs(jobs: Sequence[Job], workers: int, threads: int, label: str,
             except queue.Empty:  # nobody finished: did a worker die without a word (killed, out of memory)?
                 name, ok, result = None, True, None
                 for n, (proc, _, _) in running.items():
-                    if not proc.is_alive() and proc.exitcode not in (0, None):
-                        name, ok, result = n, False, f"the worker exited with status {proc.exitcode}"
+                    if not proc.is_alive():  # a finished worker's message arrives before its exit; none came
+                        try:
+                            name, ok, result = out.get(timeout=5.0)
+                        except queue.Empty:
+                            name, ok, result = n, False, f"the worker exited with status {proc.exitcode} and no result"
                         break
             if name is not None:
                 proc, job, started = running.pop(name)
@@ -135,6 +162,7 @@ def run_jobs(jobs: Sequence[Job], workers: int, threads: int, label: str,
                                          f"{_last_line(log)!r}); the other runs were stopped and resume from "
                                          "their last checkpoints when the stage runs again")
                 results[name] = result
+                done(job, result)
                 print(f"[{label}] {name} done in {time.monotonic() - started:.0f} s "
                       f"({len(results)} of {len(jobs)})")
             if running and time.monotonic() - last_report >= progress_every_s:

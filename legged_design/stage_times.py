@@ -35,10 +35,14 @@ def load(path: Path) -> dict[str, dict[str, Any]]:
 
 
 def record(path: Path, key: str, stage: str, seconds: float, when: str) -> None:
-    """Add ``stage``'s wall time under ``key`` (``robot/preset``)."""
+    """Add ``stage``'s wall time under ``key`` (``robot/preset``); a history that cannot be written is left as it
+    is (an estimate is no result)."""
     data = load(path)
     data.setdefault(key, {})[stage] = {"wall_time_s": float(seconds), "finished": when}
-    write_json(path, data)
+    try:
+        write_json(path, data)
+    except OSError as err:
+        print(f"[pipeline] note: stage times not kept ({path}: {err.strerror or err})")
 
 
 def estimate_left(history: dict[str, dict[str, Any]], key: str, stages: Sequence[str]) -> tuple[float, list[str]]:
@@ -51,6 +55,6 @@ def estimate_left(history: dict[str, dict[str, Any]], key: str, stages: Sequence
 def describe(seconds: float, unknown: Sequence[str], key: str) -> str:
     """The estimate in words: ``about 52 min left (this machine's last bolt/quick times)``."""
     if unknown and seconds == 0.0:
-        return f"no estimate yet (no {key} stage has finished on this machine)"
+        return f"no estimate yet (none of these {key} stages has finished on this machine)"
     text = f"about {seconds / 60:.0f} min left by this machine's last {key} stage times"
     return text + (f", not counting {', '.join(unknown)} (no time yet)" if unknown else "")

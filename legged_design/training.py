@@ -219,8 +219,12 @@ def check_resume_config(cfg: DictConfig, log_dir: Path) -> None:
 
 def config_differences(saved: Any, cfg: Any) -> list[tuple[str, str, str]]:
     """``(dotted key, saved value, new value)`` for every leaf of :data:`RESUME_SECTIONS` that differs, keys in
-    :data:`RESUME_MAY_DIFFER` aside. Both sides are compared as ``config.yaml`` stores them (resolved YAML)."""
-    old, new = _as_saved(saved), _as_saved(cfg)
+    :data:`RESUME_MAY_DIFFER` aside. Both sides are compared as ``config.yaml`` stores them (resolved YAML), each
+    first filled from the schema's defaults (:func:`~legged_design.config.saved.filled`): a key added to the schema
+    since a run was saved differs only if the new configuration sets it to another value than its default."""
+    from legged_design.config.saved import filled
+
+    old, new = _as_saved(filled(saved)), _as_saved(filled(cfg))
     out: list[tuple[str, str, str]] = []
     for section in RESUME_SECTIONS:
         _diff(old.get(section, _ABSENT), new.get(section, _ABSENT), section, out)

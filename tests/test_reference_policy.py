@@ -57,8 +57,15 @@ def _judge(run: Path, change=None) -> tuple[dict, dict, dict]:
 
 
 def _tolerance() -> dict[str, float]:
-    made_on = (read_manifest(REFERENCE).get("machine") or {}).get("processor")
-    return EXACT if made_on == machine()["processor"] else TOLERANCE
+    """Rounding on the archive's own kind of machine (CPU type, core count, so torch's thread count, and the torch
+    and MuJoCo versions), else :data:`TOLERANCE`."""
+    made_on, here = read_manifest(REFERENCE).get("machine") or {}, machine()
+
+    def kind(m: dict) -> tuple:
+        packages = m.get("packages") or {}
+        return m.get("processor"), m.get("cpus"), packages.get("torch"), packages.get("mujoco")
+
+    return EXACT if kind(made_on) == kind(here) else TOLERANCE
 
 
 def test_the_reference_policy_walks_stands_and_turns_and_reproduces_its_archived_figures(reference_run):

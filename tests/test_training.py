@@ -214,3 +214,17 @@ def test_a_term_whose_scale_changed_keeps_its_normalised_input_and_a_new_term_st
 
     torch.testing.assert_close(pre(out, x_new), pre(state, x_old))
     assert torch.all(out["mlp.0.weight"][:, 2] == 0)
+
+
+def test_a_run_saved_before_a_key_was_added_to_the_schema_resumes_while_the_key_keeps_its_default(make_cfg, tmp_path):
+    """A config.yaml written before ``env.observations.policy.<term>.joints`` existed lacks it: resuming with the
+    key at its default is allowed, with another value it is refused."""
+    cfg = make_cfg()
+    OmegaConf.save(cfg, tmp_path / "config.yaml", resolve=True)
+    saved = OmegaConf.load(tmp_path / "config.yaml")
+    for term in saved.env.observations.policy.values():
+        del term["joints"], term["feet"]
+    OmegaConf.save(saved, tmp_path / "config.yaml")
+    check_resume_config(cfg, tmp_path)
+    with pytest.raises(InputError, match=r"env\.observations\.policy\.joint_vel\.joints: \[\] -> \[\"HFE\"\]"):
+        check_resume_config(make_cfg("+env.observations.policy.joint_vel.joints=[HFE]"), tmp_path)

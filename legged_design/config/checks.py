@@ -241,7 +241,7 @@ def check_values(cfg: Any, schema: type, prefix: str = "") -> None:
             continue
         value = _value(cfg, f.name)
         if _interpolation(value):
-            continue  # a plain dataclass's ``${...}`` default: checked once composed, where it resolves
+            continue  # a plain dataclass's ``${...}`` or ``???`` default: checked once composed and set
         why = check.error(value)
         if why:
             shown = value if not isinstance(value, str) else repr(value)
@@ -256,9 +256,9 @@ def check_values(cfg: Any, schema: type, prefix: str = "") -> None:
 
 
 def _interpolation(value: Any) -> bool:
-    """An unresolved ``${...}`` string, alone or as a list entry."""
+    """An unresolved ``${...}`` string or an unset ``???``, alone or as a list entry (a plain dataclass's default)."""
     values = value if isinstance(value, list) else [value]
-    return any(isinstance(v, str) and v.startswith("${") and v.endswith("}") for v in values)
+    return any(isinstance(v, str) and ((v.startswith("${") and v.endswith("}")) or v == "???") for v in values)
 
 
 def _prefixed(text: str, keys: tuple[str, ...], prefix: str) -> str:

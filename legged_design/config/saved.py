@@ -79,6 +79,19 @@ def load_saved_config(path: str | Path, schema: type | None = None, quiet: bool 
                                "delete the run directory's stage output and run the stage again") from None
     if not isinstance(saved, DictConfig):
         raise SavedConfigError(f"{path} holds no configuration mapping; delete it and run the stage again")
+    return filled(saved, schema, quiet=quiet, where=str(path))
+
+
+def filled(saved: Any, schema: type | None = None, quiet: bool = True, where: str = "a saved configuration"
+           ) -> DictConfig:
+    """A saved configuration (a DictConfig or mapping, as ``config.yaml`` holds it) typed by the root schema (or
+    ``schema``): keys it lacks filled from the schema's defaults, keys the schema no longer has dropped, both named
+    in one printed line unless ``quiet``."""
+    from legged_design.config.schema import Config
+
+    schema = schema or Config
+    saved = saved.copy() if isinstance(saved, DictConfig) else OmegaConf.create(saved)
+    path = where
     unknown = unknown_keys(saved, schema)
     for key in unknown:
         _delete(saved, key)

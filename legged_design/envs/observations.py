@@ -197,8 +197,9 @@ def selection(env: LeggedEnv, name: str, cfg: Any, where: str = "env.observation
         hits = [i for i, n in enumerate(robot.foot_names) if any(p in n for p in feet)]
         mirror, names = np.asarray(robot.foot_mirror_index), robot.foot_names
     key = "joints" if joints else "feet"
-    if not hits:
-        raise ObservationError(f"{where}.{name}.{key}: {joints or feet} match no {key[:-1] if joints else 'foot'} "
+    unmatched = [p for p in (joints or feet) if not any(p in n for n in names)]
+    if unmatched:
+        raise ObservationError(f"{where}.{name}.{key}: {unmatched} match no {key[:-1] if joints else 'foot'} "
                                f"of {robot.name}: {', '.join(names)}")
     lost = [names[int(mirror[i])] for i in hits if int(mirror[i]) not in hits]
     if lost:

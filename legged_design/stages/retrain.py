@@ -43,13 +43,14 @@ def run_retraining(cfg: DictConfig) -> dict[str, Any]:
     summaries by run name."""
     source = source_state()  # the code this job started with
     paths = RunPaths.of(cfg)
-    runs = [(variant, int(seed)) for seed in cfg.retrain.seeds for variant in cfg.retrain.variants]
-    jobs = [Job(RunPaths.retrain_name(v, s), train_run, variant_config(cfg, v, s),
-                paths.stage_dir(RunPaths.retrain_name(v, s)), int(cfg.retrain.max_iterations)) for v, s in runs]
-    summaries = run_jobs(jobs, int(cfg.pool.workers), int(cfg.pool.threads), "retrain")
-    for variant, seed in runs:
-        record_provenance(cfg, variant, seed, paths.stage_dir(RunPaths.retrain_name(variant, seed)), source)
-    return summaries
+    runs = {RunPaths.retrain_name(v, int(s)): (v, int(s)) for s in cfg.retrain.seeds for v in cfg.retrain.variants}
+    jobs = [Job(name, train_run, variant_config(cfg, v, s), paths.stage_dir(name), int(cfg.retrain.max_iterations))
+            for name, (v, s) in runs.items()]
+
+    def recorded(job: Job, _: Any) -> None:  # each run as it finishes, with the code this job started with
+        record_provenance(cfg, *runs[job.name], job.log_dir, source)
+
+    return run_jobs(jobs, int(cfg.pool.workers), int(cfg.pool.threads), "retrain", on_done=recorded)
 
 
 @stage_main
