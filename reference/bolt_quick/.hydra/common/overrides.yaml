@@ -1,0 +1,4 @@
+- name=bolt_quick
+- robot=bolt
+- preset=quick
+- sim.backend=mujoco_batch
