@@ -1,0 +1,6 @@
+- name=go1_quick
+- robot=go1
+- preset=quick
+- sim.backend=mujoco_batch
+- pool.workers=2
+- pool.threads=1
