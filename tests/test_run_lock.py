@@ -121,7 +121,7 @@ def test_stage_names_follow_the_pipeline_and_every_pipeline_stage_holds_its_lock
     monkeypatch.setattr(pipeline, "STAGES", [(n, stage(n)) for n in ("train", "eval-walk", "report")])
     from omegaconf import OmegaConf
 
-    pipeline.run_pipeline(OmegaConf.create({"run_dir": str(tmp_path), "preset": "tiny"}))
+    pipeline.run_pipeline(OmegaConf.create({"run_dir": str(tmp_path), "preset": "tiny", "robot": {"name": "bolt"}}))
     assert seen == {"train": os.getpid(), "eval-walk": os.getpid(), "report": os.getpid()}
     assert lock_path(tmp_path, "play").is_file()  # eval-walk takes the play stage's lock
 
